@@ -1,0 +1,15 @@
+"""Closures of granular kinetic theory, frictional stress and wall conditions.
+
+Plain numpy functions over arrays (broadcasting, same shape out), SI units, each taking a
+frozen parameter dataclass and returning a named tuple that includes the derivatives an
+implicit solver needs. Look them up by name::
+
+    from granflow import closures
+    closures.available("frictional")          # ('schaeffer', 'srivastava_sundaresan')
+    ss = closures.get("frictional", "srivastava_sundaresan")
+"""
+from granflow.closures._registry import KINDS, available, entry, get, register
+from granflow.closures import radial, kinetic, frictional, walls  # noqa: F401  (registration)
+from granflow.closures.strain import strain_invariants
+
+__all__ = ["KINDS", "available", "entry", "get", "register", "strain_invariants"]
