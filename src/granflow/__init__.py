@@ -9,11 +9,14 @@ except PackageNotFoundError:  # running from a source tree without install
 from granflow import closures  # noqa: E402
 
 
-def load_case(source):
-    """Read and validate a case (a TOML path or a dict) into a frozen model; see granflow.io.case."""
+def load_case(source, overrides=()):
+    """Read and validate a case (a TOML path, a dict or a case model) into a frozen model.
+
+    ``overrides`` are ``"key.sub=value"`` strings, as the CLI's ``--set``; see granflow.io.case.
+    """
     from granflow.io.case import load_case as _load
 
-    return _load(source)
+    return _load(source, overrides)
 
 
 def run(case, **kwargs):

@@ -1,0 +1,170 @@
+"""Command line: a thin layer that parses, calls the API and prints. No physics here.
+
+Bad input of any kind ends with one line on stderr and exit code 2, and nothing written.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from pydantic import ValidationError
+
+from granflow.errors import InputError, RunAborted
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with a one-line error message (no usage block) and exit code 2."""
+
+    def error(self, message):  # noqa: D102
+        raise InputError(f"{self.prog}: {message}")
+
+
+# --------------------------------------------------------------------------- closures
+
+_STATE_FLAGS = {  # flag -> (field of ClosureState, type, help)
+    "--model": ("model", str, "frictional model: schaeffer | srivastava_sundaresan"),
+    "--eps": ("eps", float, "solids volume fraction [-]"),
+    "--theta": ("theta", float, "granular temperature [m^2/s^2]"),
+    "--div-v": ("div_v", float, "velocity divergence [1/s]"),
+    "--strain-sq": ("strain_sq", float, "S:S of the deviatoric strain rate [1/s^2]"),
+    "--d": ("d", float, "particle diameter [m]"),
+    "--rho-s": ("rho_s", float, "material density [kg/m^3]"),
+    "--e": ("e", float, "restitution coefficient [-]"),
+    "--delta": ("delta", float, "internal friction angle [degrees]"),
+    "--eps-max": ("eps_max", float, "packing limit [-]"),
+    "--eps-min": ("eps_min", float, "S-S friction onset [-]"),
+    "--pc-form": ("pc_form", str, "S-S P_c form: paper | continuous"),
+    "--mu-f-max": ("mu_f_max", float, "cap on mu_f [Pa s] (default: none)"),
+}
+
+
+def _closure_state(args):
+    from granflow.closures.state import ClosureState
+    from granflow.io.case import format_validation_error
+
+    given = {field: getattr(args, field) for field, _, _ in _STATE_FLAGS.values()
+             if getattr(args, field) is not None}
+    try:
+        return ClosureState(**given)
+    except ValidationError as exc:
+        flag_of = {field: flag for flag, (field, _, _) in _STATE_FLAGS.items()}
+        text = format_validation_error(exc)
+        for field, flag in flag_of.items():
+            text = text.replace(f"{field}: value", f"{flag}: value")
+        raise InputError(text) from None
+
+
+def _cmd_closures(args) -> int:
+    from granflow.closures.state import QUANTITIES, UNITS, evaluate
+
+    if args.closures_command == "plot":
+        from granflow.studies.closure_figures import write_closure_figures
+
+        state = _closure_state(args)
+        for path in write_closure_figures(args.output, state):
+            print(path)
+        return 0
+    state = _closure_state(args)
+    values = evaluate(state)
+    if args.json:
+        print(json.dumps({**values, "inputs": state.model_dump()}))
+        return 0
+    from rich.console import Console
+    from rich.table import Table
+
+    table = Table(title=f"closures at eps = {state.eps}, theta = {state.theta} m^2/s^2 ({state.model})")
+    table.add_column("quantity")
+    table.add_column("value", justify="right")
+    table.add_column("unit")
+    for key in QUANTITIES:
+        table.add_row(key, f"{values[key]:.10g}", UNITS[key])
+    Console().print(table)
+    return 0
+
+
+def _add_state_flags(parser, default=None):
+    for flag, (field, typ, help_) in _STATE_FLAGS.items():
+        parser.add_argument(flag, dest=field, type=typ, default=default, help=help_)
+
+
+# --------------------------------------------------------------------------- cases
+
+def _cmd_check(args) -> int:
+    from granflow.io.case import load_case
+
+    case = load_case(args.case, args.set)
+    print(json.dumps(case.model_dump(mode="json"), indent=2))
+    return 0
+
+
+def _cmd_run(args) -> int:
+    from granflow.api import run_to_directory
+    from granflow.io.case import load_case
+
+    case = load_case(args.case, args.set)
+    paths = run_to_directory(case, args.output, resume=args.resume, quiet=args.quiet)
+    for path in paths:
+        print(path)
+    return 0
+
+
+# --------------------------------------------------------------------------- main
+
+def build_parser() -> argparse.ArgumentParser:
+    from granflow import __version__
+
+    parser = _Parser(prog="granflow", description="Dense granular flow: closures, continuum solvers, DEM, studies.")
+    parser.add_argument("--version", action="version", version=f"granflow {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    p = sub.add_parser("closures", help="evaluate the paper's closures at one state (or plot them)")
+    _add_state_flags(p)
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    psub = p.add_subparsers(dest="closures_command", parser_class=_Parser)
+    pp = psub.add_parser("plot", help="figures of P_c, P_f, mu_f and the kinetic quantities against eps")
+    pp.add_argument("-o", "--output", default="results", help="output folder (default: results)")
+    # SUPPRESS: flags given before 'plot' are not reset by the sub-parser's defaults
+    _add_state_flags(pp, default=argparse.SUPPRESS)
+    p.set_defaults(func=_cmd_closures)
+
+    p = sub.add_parser("check", help="validate a case file and print the resolved case")
+    p.add_argument("case", help="case file (TOML)")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a case value")
+    p.set_defaults(func=_cmd_check)
+
+    p = sub.add_parser("run", help="run a case and write its results")
+    p.add_argument("case", help="case file (TOML)")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a case value")
+    p.add_argument("-o", "--output", default=None, help="output folder (default: results/<case name>)")
+    p.add_argument("--resume", action="store_true", help="continue from the checkpoint in the output folder")
+    p.add_argument("--quiet", action="store_true", help="no progress display")
+    p.set_defaults(func=_cmd_run)
+
+    try:
+        from granflow.cli_dem import add_dem_commands
+    except ImportError:
+        pass
+    else:
+        add_dem_commands(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    try:
+        args = build_parser().parse_args(argv)
+        return int(args.func(args) or 0)
+    except InputError as exc:
+        print(f"granflow: error: {exc}", file=sys.stderr)
+        return 2
+    except RunAborted as exc:
+        print(f"granflow: run stopped: {exc}", file=sys.stderr)
+        return 3
+    except KeyboardInterrupt:
+        print("granflow: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,50 @@
+"""Case model of the 1D gravity-free Couette cell (continuum), DESIGN.md section 3."""
+from __future__ import annotations
+
+from typing import Literal
+
+from pydantic import Field, model_validator
+
+from granflow.io.case import FrictionalSpec, Frozen, KineticSpec, Particles, WallSpec, register_case_kind
+
+
+class CouetteGeometry(Frozen):
+    """Gap h [m] between walls at y = 0 (moving at -u_w) and y = h (moving at +u_w)."""
+
+    h: float = Field(gt=0.0, description="gap width [m]")
+    u_w: float = Field(gt=0.0, description="wall speed [m/s]; walls move at -u_w and +u_w")
+    eps_mean: float = Field(gt=0.0, lt=1.0, description="mean solids fraction across the gap [-]")
+
+
+class CouetteNumerics(Frozen):
+    """Grid and solver controls."""
+
+    n_cells: int = Field(200, ge=8, description="finite-volume cells across the gap")
+    route: Literal["newton", "march"] = Field(
+        "newton", description="newton: steady Newton with continuation; march: implicit pseudo-time march")
+    rtol: float = Field(1e-10, gt=0.0, lt=1e-2, description="relative residual tolerance")
+    max_steps: int = Field(2000, ge=1, description="most pseudo-time or Newton steps")
+
+
+@register_case_kind
+class CouetteCase(Frozen):
+    """The continuum Couette case: both walls Johnson-Jackson, no gravity, solids in vacuum."""
+
+    kind: Literal["couette"]
+    name: str = "couette"
+    particles: Particles
+    kinetic: KineticSpec = KineticSpec()
+    frictional: FrictionalSpec
+    wall: WallSpec
+    geometry: CouetteGeometry
+    numerics: CouetteNumerics = CouetteNumerics()
+
+    @model_validator(mode="after")
+    def _below_packing(self):
+        eps_max = self.frictional.eps_max
+        if not self.geometry.eps_mean < eps_max:
+            raise ValueError(
+                f"geometry.eps_mean = {self.geometry.eps_mean!r}: must be below frictional.eps_max = {eps_max!r}")
+        if self.wall.no_slip:
+            raise ValueError("wall.no_slip = true: the Couette cell needs Johnson-Jackson walls (no_slip = false)")
+        return self
