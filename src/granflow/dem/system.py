@@ -1,0 +1,250 @@
+"""The DEM system: particle state, box, contact law and the step driver around the kernels."""
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from granflow.dem import engine as E
+from granflow.dem.contact import HookeHistory
+
+__all__ = ["Box", "DEMSystem", "INERTIA_FACTORS"]
+
+#: moment of inertia I = factor m r^2. "sphere" (2/5) is the default: the particles are spheres
+#: whose centres move in a plane (the mass is the sphere mass, DESIGN.md section 3, as MFIX's 2D
+#: DEM has it, and LAMMPS ``fix nve/sphere`` uses 2/5); "disk" (1/2) is a flat disk.
+INERTIA_FACTORS = {"sphere": 0.4, "disk": 0.5}
+
+
+@dataclass(frozen=True)
+class Box:
+    """Simulation box [m, m/s, m/s^2].
+
+    Parameters
+    ----------
+    L : float
+        Periodic length in x [m].
+    Ly : float
+        Height [m]: the distance between the walls y = 0 and y = Ly, or the periodic length in
+        y when ``periodic_y``.
+    walls : bool
+        Flat frictional walls at y = 0 and y = Ly (infinite mass, moving in x at U_lo, U_hi).
+    periodic_y : bool
+        Periodic in y instead (requires ``walls`` False).
+    U_lo, U_hi : float
+        Wall velocities in x [m/s] (the shear cell has -U_w and +U_w).
+    g_x, g_y : float
+        Gravity [m/s^2].
+    """
+
+    L: float
+    Ly: float
+    walls: bool = True
+    periodic_y: bool = False
+    U_lo: float = 0.0
+    U_hi: float = 0.0
+    g_x: float = 0.0
+    g_y: float = 0.0
+
+    def __post_init__(self):
+        for name in ("L", "Ly"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0.0):
+                raise ValueError(f"{name} = {v!r} outside the allowed range (0, inf)")
+        if self.walls and self.periodic_y:
+            raise ValueError("periodic_y = True needs walls = False (walls are at y = 0 and y = Ly)")
+
+
+class DEMSystem:
+    """2D soft-sphere system: state (structure of arrays) plus box, law and time step.
+
+    Parameters
+    ----------
+    x, y, vx, vy, omega, radius, mass : array_like (N,)
+        Initial positions [m], velocities [m/s], spins [rad/s], radii [m], masses [kg].
+    box : Box
+    law : HookeHistory
+    dt : float
+        Time step [s].
+    skin : float
+        Neighbour-list skin [m]; pairs within r_i + r_j + skin are listed.
+    inertia : {"sphere", "disk"}
+        Moment of inertia convention (``INERTIA_FACTORS``).
+
+    Notes
+    -----
+    Integrator: velocity Verlet with forces from the half-step velocities (LAMMPS
+    ``fix nve/sphere`` + ``run``): v += dt/2 F/m, x += dt v, F(x, v), v += dt/2 F/m; likewise
+    omega with the torque. Second order for velocity-independent forces.
+    """
+
+    def __init__(self, x, y, vx, vy, omega, radius, mass, box: Box, law: HookeHistory, dt,
+                 skin, inertia="sphere"):
+        N = len(x)
+        if N < 1:
+            raise ValueError("a DEM system needs at least one particle")
+        if inertia not in INERTIA_FACTORS:
+            raise ValueError(f"inertia = {inertia!r} not one of {sorted(INERTIA_FACTORS)}")
+        if not (dt > 0.0 and math.isfinite(dt)):
+            raise ValueError(f"dt = {dt!r} outside the allowed range (0, inf)")
+        radius = np.asarray(radius, dtype=np.float64) * np.ones(N)
+        mass = np.asarray(mass, dtype=np.float64) * np.ones(N)
+        if np.any(radius <= 0.0) or np.any(mass <= 0.0):
+            raise ValueError("radius and mass must be > 0 for every particle")
+        if not (skin > 0.0):
+            raise ValueError(f"skin = {skin!r} outside the allowed range (0, inf)")
+        rc = 2.0 * radius.max() + skin
+        # minimum image with the 3x3 stencil needs the box at least two cutoffs across
+        if box.L < 2.0 * rc:
+            raise ValueError(f"box L = {box.L!r} below twice the neighbour cutoff {2 * rc!r}")
+        if box.periodic_y and box.Ly < 2.0 * rc:
+            raise ValueError(f"box Ly = {box.Ly!r} below twice the neighbour cutoff {2 * rc!r}")
+        self.box = box
+        self.law = law
+        self.dt = float(dt)
+        self.skin = float(skin)
+        self.inertia = inertia
+        P = np.zeros((E.NF, N), dtype=np.float64)
+        P[E.IX] = x
+        P[E.IY] = y
+        P[E.IVX] = vx
+        P[E.IVY] = vy
+        P[E.IOM] = omega
+        P[E.IR] = radius
+        P[E.IM] = mass
+        P[E.II] = INERTIA_FACTORS[inertia] * mass * radius**2
+        self.P = P
+        self.pid = np.arange(N, dtype=np.int64)
+        self.nb_start = np.zeros(N + 1, dtype=np.int64)
+        self.nb_j = np.zeros(0, dtype=np.int64)
+        self.H = np.zeros((2, 0), dtype=np.float64)
+        self.step_count = 0
+        self.time = 0.0
+        self.acc = np.zeros(E.NACC)
+        self._geom = self._make_geom()
+        self._law = law.as_array()
+        self._rebuild()
+        # setup force evaluation, without advancing the history (as LAMMPS's setup)
+        E.compute_forces(self.P, self.nb_start, self.nb_j, self.H, self._geom, self._law, False,
+                         np.zeros(E.NACC))
+
+    # ----------------------------------------------------------------- internals
+    def _make_geom(self):
+        b = self.box
+        rc = 2.0 * float(self.P[E.IR].max()) + self.skin
+        g = np.zeros(len(E.GEOM_FIELDS))
+        g[E.G_L] = b.L
+        g[E.G_LY] = b.Ly
+        g[E.G_PERY] = 1.0 if b.periodic_y else 0.0
+        g[E.G_WALLS] = 1.0 if b.walls else 0.0
+        g[E.G_SKIN] = self.skin
+        g[E.G_CELL] = rc
+        g[E.G_ULO] = b.U_lo
+        g[E.G_UHI] = b.U_hi
+        g[E.G_GX] = b.g_x
+        g[E.G_GY] = b.g_y
+        g[E.G_DT] = self.dt
+        return g
+
+    def _rebuild(self):
+        self.P, self.pid, self.nb_start, self.nb_j, self.H = E.rebuild(
+            self.P, self.pid, self.nb_start, self.nb_j, self.H, self._geom)
+
+    # ----------------------------------------------------------------- stepping
+    @property
+    def n(self):
+        """Number of particles."""
+        return self.P.shape[1]
+
+    def run(self, nsteps):
+        """Advance ``nsteps`` steps in one compiled call; raises FloatingPointError on NaN."""
+        nsteps = int(nsteps)
+        if nsteps <= 0:
+            return
+        before = int(self.acc[E.A_STEPS])
+        self.P, self.pid, self.nb_start, self.nb_j, self.H, ok = E.run_steps(
+            self.P, self.pid, self.nb_start, self.nb_j, self.H, self._geom, self._law, nsteps,
+            self.acc)
+        done = int(self.acc[E.A_STEPS]) - before
+        self.step_count += done
+        # time from the step count, not by summing dt, so a resumed run has the same clock
+        self.time = self.step_count * self.dt
+        if not ok:
+            raise FloatingPointError(
+                f"non-finite position or velocity at step {self.step_count + 1} "
+                f"(t = {self.time:.6g} s): the time step is too large or the state is corrupt")
+
+    # ----------------------------------------------------------------- observables
+    def field(self, name):
+        """A per-particle field in original particle order (index = particle id)."""
+        out = np.empty(self.n)
+        out[self.pid] = self.P[E.FIELDS.index(name)]
+        return out
+
+    def kinetic_energy(self):
+        """Translational and rotational kinetic energy [J] (2-tuple)."""
+        P = self.P
+        et = 0.5 * float(np.sum(P[E.IM] * (P[E.IVX] ** 2 + P[E.IVY] ** 2)))
+        er = 0.5 * float(np.sum(P[E.II] * P[E.IOM] ** 2))
+        return et, er
+
+    def potential_energy(self):
+        """Elastic energy in the contact springs [J]."""
+        return float(E.potential_energy(self.P, self.nb_start, self.nb_j, self.H, self._geom,
+                                        self._law))
+
+    def momentum(self):
+        """Total linear momentum (p_x, p_y) [kg m/s]."""
+        P = self.P
+        return float(np.sum(P[E.IM] * P[E.IVX])), float(np.sum(P[E.IM] * P[E.IVY]))
+
+    def pairs(self):
+        """The neighbour list as a set of (id_a, id_b) with id_a < id_b (original ids)."""
+        out = set()
+        for i in range(self.n):
+            for k in range(self.nb_start[i], self.nb_start[i + 1]):
+                a, b = int(self.pid[i]), int(self.pid[self.nb_j[k]])
+                out.add((min(a, b), max(a, b)))
+        return out
+
+    # ----------------------------------------------------------------- checkpoint
+    def state_dict(self):
+        """Everything that determines the future of the run, as plain arrays and scalars.
+
+        Saving and restoring this dict continues the run bit for bit (history, list, order and
+        the forces of the last step included).
+        """
+        return {
+            "P": self.P.copy(), "pid": self.pid.copy(), "nb_start": self.nb_start.copy(),
+            "nb_j": self.nb_j.copy(), "H": self.H.copy(), "acc": self.acc.copy(),
+            "step_count": np.int64(self.step_count), "dt": np.float64(self.dt),
+            "skin": np.float64(self.skin), "inertia": np.str_(self.inertia),
+            "box": np.array([float(v) for v in asdict(self.box).values()]),
+            "law": self.law.as_array(),
+        }
+
+    @classmethod
+    def from_state_dict(cls, d):
+        """Rebuild a system from ``state_dict()`` output (no force re-evaluation)."""
+        self = cls.__new__(cls)
+        names = list(Box.__dataclass_fields__)
+        bvals = dict(zip(names, np.asarray(d["box"]).tolist()))
+        for k in ("walls", "periodic_y"):
+            bvals[k] = bool(bvals[k])
+        self.box = Box(**bvals)
+        self.law = HookeHistory(*np.asarray(d["law"]).tolist())
+        self.dt = float(d["dt"])
+        self.skin = float(d["skin"])
+        self.inertia = str(d["inertia"])
+        self.P = np.ascontiguousarray(d["P"], dtype=np.float64).copy()
+        self.pid = np.asarray(d["pid"], dtype=np.int64).copy()
+        self.nb_start = np.asarray(d["nb_start"], dtype=np.int64).copy()
+        self.nb_j = np.asarray(d["nb_j"], dtype=np.int64).copy()
+        self.H = np.ascontiguousarray(d["H"], dtype=np.float64).copy()
+        self.acc = np.asarray(d["acc"], dtype=np.float64).copy()
+        self.step_count = int(d["step_count"])
+        self.time = self.step_count * self.dt
+        self._geom = self._make_geom()
+        self._law = self.law.as_array()
+        return self
