@@ -1,0 +1,199 @@
+"""DEM cases: the paper's gravity-free shear (Couette) cell (fig 3-4, DESIGN.md section 3).
+
+Each case is a function from keyword parameters (a frozen dataclass) to a ready-to-run
+``DEMSystem``; the same function serves the runner, the tests and the benchmark.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, replace
+
+import numpy as np
+
+from granflow.dem.contact import HookeHistory
+from granflow.dem.system import Box, DEMSystem, INERTIA_FACTORS
+
+__all__ = ["ShearCellParams", "shear_cell", "quick_preset", "MASS_CONVENTION",
+           "stiffness_number", "hex_lattice_fill"]
+
+#: said in every output of a DEM case: which mass the k/m values refer to
+MASS_CONVENTION = ("particle mass m = pi d^3 rho_s / 6 (sphere mass, as MFIX's 2D DEM; "
+                   "1 g for d = 1 cm and rho_s = 6000/pi kg/m^3); k_n = (k_n/m) m")
+
+
+def stiffness_number(k_over_m, U_w, d):
+    """k / (m (U_w/d)^2) [-]: the only way the stiffness enters the scaled profiles."""
+    return k_over_m / (U_w / d) ** 2
+
+
+@dataclass(frozen=True)
+class ShearCellParams:
+    """The shear cell of the paper's fig 3-4 (defaults are the paper's values, SI).
+
+    Parameters
+    ----------
+    d : float
+        Particle diameter [m].
+    rho_s : float
+        Material density [kg/m^3]; mass convention ``MASS_CONVENTION``.
+    h_over_d, L_over_d : float
+        Gap (wall to wall) and periodic length in diameters.
+    nu : float
+        Mean area fraction [-] (sets the number of disks, rounded).
+    U_w : float
+        Wall speed [m/s]: the walls y = 0 and y = h move at -U_w and +U_w along x.
+    k_n_over_m, k_t_over_m : float
+        Spring stiffness per particle mass [1/s^2].
+    e, e_w : float
+        Particle-particle and particle-wall restitution [-].
+    mu, mu_w : float
+        Particle-particle and particle-wall friction coefficients [-].
+    dt_over_tc : float
+        Steps per binary (particle-particle) contact time: dt = t_c / dt_over_tc.
+    skin_over_d : float
+        Neighbour skin in diameters.
+    inertia : {"sphere", "disk"}
+        Moment of inertia convention (sphere 2/5 m r^2 by default, consistent with the mass).
+    v0_over_U : float
+        Initial random velocity scale, fraction of U_w (Gaussian per component, seeded).
+    seed : int
+        Seed of the initial state (lattice vacancies and velocities).
+    """
+
+    d: float = 0.01
+    rho_s: float = 6000.0 / math.pi
+    h_over_d: float = 40.0
+    L_over_d: float = 40.0
+    nu: float = 0.75
+    U_w: float = 10.0
+    k_n_over_m: float = 8.0e10
+    k_t_over_m: float = 8.0e10
+    e: float = 0.8
+    e_w: float = 0.8
+    mu: float = 0.5
+    mu_w: float = 0.5
+    dt_over_tc: float = 50.0
+    skin_over_d: float = 0.1
+    inertia: str = "sphere"
+    v0_over_U: float = 0.1
+    seed: int = 1
+
+    def __post_init__(self):
+        checks = {
+            "d": (self.d, 0.0, math.inf), "rho_s": (self.rho_s, 0.0, math.inf),
+            "h_over_d": (self.h_over_d, 2.0, math.inf), "L_over_d": (self.L_over_d, 2.0, math.inf),
+            "nu": (self.nu, 0.0, 0.85), "U_w": (self.U_w, -math.inf, math.inf),
+            "k_n_over_m": (self.k_n_over_m, 0.0, math.inf), "k_t_over_m": (self.k_t_over_m, 0.0, math.inf),
+            "dt_over_tc": (self.dt_over_tc, 1.0, math.inf), "skin_over_d": (self.skin_over_d, 0.0, 1.0),
+            "v0_over_U": (self.v0_over_U, -1e-300, math.inf),
+        }
+        for name, (v, lo, hi) in checks.items():
+            if not (lo < v < hi or (name == "U_w" and math.isfinite(v))):
+                raise ValueError(f"{name} = {v!r} outside the allowed range ({lo}, {hi})")
+        for name in ("e", "e_w"):
+            v = getattr(self, name)
+            if not (0.0 < v <= 1.0):
+                raise ValueError(f"{name} = {v!r} outside the allowed range (0, 1]")
+        for name in ("mu", "mu_w"):
+            v = getattr(self, name)
+            if not (0.0 <= v < math.inf):
+                raise ValueError(f"{name} = {v!r} outside the allowed range [0, inf)")
+        if self.inertia not in INERTIA_FACTORS:
+            raise ValueError(f"inertia = {self.inertia!r} not one of {sorted(INERTIA_FACTORS)}")
+
+    # ---- derived quantities
+    @property
+    def mass(self):
+        """Particle mass [kg] (``MASS_CONVENTION``)."""
+        return math.pi * self.d**3 * self.rho_s / 6.0
+
+    @property
+    def h(self):
+        return self.h_over_d * self.d
+
+    @property
+    def L(self):
+        return self.L_over_d * self.d
+
+    @property
+    def n_particles(self):
+        """Number of disks giving mean area fraction nu in L x h."""
+        return int(round(self.nu * self.L * self.h / (math.pi * 0.25 * self.d**2)))
+
+    @property
+    def law(self) -> HookeHistory:
+        return HookeHistory.from_restitution(self.mass, self.k_n_over_m, self.k_t_over_m,
+                                             self.e, self.e_w, self.mu, self.mu_w)
+
+    @property
+    def t_c(self):
+        """Particle-particle contact time [s] (m_eff = m/2; the shorter of pair and wall)."""
+        return self.law.pair_contact_time(0.5 * self.mass)
+
+    @property
+    def dt(self):
+        return self.t_c / self.dt_over_tc
+
+    @property
+    def stiffness_number(self):
+        return stiffness_number(self.k_n_over_m, self.U_w, self.d)
+
+    @property
+    def strain_rate(self):
+        """Nominal shear rate 2 U_w / h [1/s]; one strain unit takes h / (2 U_w)."""
+        return 2.0 * abs(self.U_w) / self.h
+
+    def describe(self):
+        """Plain dict of the parameters and the derived values, for output attributes."""
+        out = asdict(self)
+        out.update(mass=self.mass, n_particles=self.n_particles, t_c=self.t_c, dt=self.dt,
+                   stiffness_number=self.stiffness_number, mass_convention=MASS_CONVENTION,
+                   k_n=self.law.k_n, gamma_n=self.law.gamma_n, gamma_n_w=self.law.gamma_n_w)
+        return out
+
+
+def quick_preset(p: ShearCellParams, stiffness: float = 1.0e3) -> ShearCellParams:
+    """The same cell with k/m lowered to ``stiffness`` (U_w/d)^2 (dt follows from t_c/50).
+
+    The scaled profiles depend on the stiffness only through k/(m (U_w/d)^2) (8e4 in the
+    paper), so 1e3 keeps overlaps near 1 % of d; DESIGN.md section 3 reports Theta/U_w^2
+    10-20 % higher at 800 than at 8e4, so outputs of this preset must say they are softer.
+    """
+    if stiffness < 1.0e3:
+        raise ValueError(f"stiffness = {stiffness!r} outside the allowed range [1000, inf)")
+    k = stiffness * (p.U_w / p.d) ** 2
+    return replace(p, k_n_over_m=k, k_t_over_m=k * p.k_t_over_m / p.k_n_over_m)
+
+
+def hex_lattice_fill(n, L, h, d, rng):
+    """Centres of n disks of diameter d on random sites of a triangular lattice in [0,L) x (0,h).
+
+    The lattice period fits L exactly (periodic x) with spacing a >= 1.01 d so no two disks
+    overlap; rows stay at least 0.505 d from the walls.
+    """
+    ncol = int(math.floor(L / (1.01 * d)))
+    a = L / ncol
+    b = a * math.sqrt(3.0) / 2.0
+    y0 = 0.505 * d
+    nrow = int(math.floor((h - 2 * y0) / b)) + 1
+    if nrow % 2 and nrow > 1:
+        pass  # an odd row count is fine in y (not periodic)
+    sites = [((c + 0.5 * (r % 2)) * a, y0 + r * b) for r in range(nrow) for c in range(ncol)]
+    if n > len(sites):
+        raise ValueError(f"{n} disks do not fit on the {len(sites)}-site lattice: lower nu")
+    pick = np.sort(rng.choice(len(sites), size=n, replace=False))
+    xy = np.array(sites)[pick]
+    return xy[:, 0], xy[:, 1]
+
+
+def shear_cell(p: ShearCellParams = ShearCellParams()) -> DEMSystem:
+    """A fresh shear cell: disks on a lattice with random vacancies and random velocities."""
+    rng = np.random.default_rng(p.seed)
+    n = p.n_particles
+    x, y = hex_lattice_fill(n, p.L, p.h, p.d, rng)
+    v0 = p.v0_over_U * abs(p.U_w)
+    vx = v0 * rng.standard_normal(n)
+    vy = v0 * rng.standard_normal(n)
+    box = Box(L=p.L, Ly=p.h, walls=True, periodic_y=False, U_lo=-p.U_w, U_hi=p.U_w)
+    return DEMSystem(x, y, vx, vy, np.zeros(n), 0.5 * p.d, p.mass, box, p.law, p.dt,
+                     p.skin_over_d * p.d, inertia=p.inertia)
