@@ -22,25 +22,43 @@ def _save(fig, path: Path) -> Path:
 
 
 def frictional_figure(path: Path, state: ClosureState = ClosureState()) -> Path:
-    """P_c, P_f and mu_f of both models against eps at the state's strain rate and theta."""
-    eps = np.linspace(0.3, state.eps_max + 0.02, 800)
-    fig, axes = plt.subplots(1, 3, figsize=(13, 4))
-    for model, style in (("schaeffer", "-"), ("srivastava_sundaresan", "--")):
-        params = ClosureState(**{**state.model_dump(), "model": model}).frictional_params()
-        for div_v, colour in ((0.0, "C0"), (-0.5, "C1"), (0.5, "C2")):
-            fr = get("frictional", model)(eps, state.theta, div_v, state.strain_sq, params)
-            label = f"{'S-R-O' if model == 'schaeffer' else 'S-S'}, div v = {div_v:g} 1/s"
-            for ax, q in zip(axes, (fr.p_c, fr.p_f, fr.mu_f)):
-                ax.semilogy(eps, np.where(q > 0, q, np.nan), style, color=colour, label=label)
-    for ax, name in zip(axes, ("P_c [Pa]", "P_f [Pa]", "mu_f [Pa s]")):
+    """P_c and mu_f of both models against eps, and the S-S dilatancy factor P_f/P_c."""
+    eps = np.linspace(state.eps_min - 0.05, state.eps_max + 0.03, 1200)
+    fig, axes = plt.subplots(1, 3, figsize=(14, 4.2))
+    curves = (("schaeffer", "paper", "S-R-O (eq 17)", "C0", "-"),
+              ("srivastava_sundaresan", "paper", "S-S, eq 19 as printed", "C1", "-"),
+              ("srivastava_sundaresan", "continuous", "S-S, continuous P_c", "C2", "--"))
+    for model, form, label, colour, style in curves:
+        params = ClosureState(**{**state.model_dump(), "model": model, "pc_form": form}).frictional_params()
+        fr = get("frictional", model)(eps, state.theta, 0.0, state.strain_sq, params)
+        axes[0].semilogy(eps, np.where(fr.p_c > 0, fr.p_c, np.nan), style, color=colour, label=label)
+        axes[1].semilogy(eps, np.where(fr.mu_f > 0, fr.mu_f, np.nan), style, color=colour, label=label)
+    for ax, name in zip(axes[:2], ("P_c [Pa]", "mu_f at div v = 0 [Pa s]")):
         ax.set_xlabel("eps_s")
         ax.set_ylabel(name)
+        ax.set_ylim(1e-4, 1e12)
         ax.axvline(state.eps_max, color="k", lw=0.5)
         ax.axvline(state.eps_min, color="k", lw=0.5, ls=":")
         ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=7)
+    axes[0].legend(fontsize=8)
+
+    # eq 20-21 against div v, at a fixed eps inside the S-S range
+    params = ClosureState(**{**state.model_dump(), "model": "srivastava_sundaresan"}).frictional_params()
+    zeta = np.sqrt(state.strain_sq + state.theta / state.d**2)
+    div_v = np.linspace(-4.0, 2.0, 1201) * zeta
+    eps_mid = 0.5 * (state.eps_min + state.eps_max)
+    fr = get("frictional", "srivastava_sundaresan")(eps_mid, state.theta, div_v, state.strain_sq, params)
+    ratio = np.divide(fr.p_f, fr.p_c, out=np.zeros_like(fr.p_f), where=fr.p_c > 0)
+    mu0 = get("frictional", "srivastava_sundaresan")(eps_mid, state.theta, 0.0, state.strain_sq, params).mu_f
+    axes[2].plot(div_v / zeta, ratio, label="P_f / P_c (eq 20)")
+    axes[2].plot(div_v / zeta, fr.mu_f / mu0, label="mu_f / mu_f(div v = 0) (eq 21)")
+    axes[2].set_xlabel("div v / zeta")
+    axes[2].set_title(f"S-S at eps = {eps_mid:.3f}", fontsize=9)
+    axes[2].grid(alpha=0.3)
+    axes[2].legend(fontsize=8)
     fig.suptitle(f"Frictional closures (delta = {state.delta} deg, eps_min = {state.eps_min}, "
-                 f"eps_max = {state.eps_max}, S:S = {state.strain_sq:g} 1/s^2, theta = {state.theta:g} m^2/s^2)")
+                 f"eps_max = {state.eps_max}, S:S = {state.strain_sq:g} 1/s^2, theta = {state.theta:g} m^2/s^2)",
+                 fontsize=10)
     fig.tight_layout()
     return _save(fig, path)
 

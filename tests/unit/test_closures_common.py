@@ -1,0 +1,134 @@
+"""Checks every registered closure passes, parametrised over the whole registry.
+
+A new closure is tested here the moment it is registered: shape and dtype kept, finite over
+the valid range, physical signs, and every returned derivative equal to a central
+difference of the quantity it differentiates.
+"""
+import numpy as np
+import pytest
+
+from granflow import closures
+
+EPS = np.linspace(0.0, 0.85, 171)  # valid range of every radial/kinetic closure here
+SHAPE = (3, 57)
+
+
+def _registered(kind):
+    return [pytest.param(name, id=f"{kind}-{name}") for name in closures.available(kind)]
+
+
+def _central(f, x, h):
+    return (f(x + h) - f(x - h)) / (2.0 * h)
+
+
+def test_registry_lists_each_kind():
+    for kind in closures.KINDS:
+        assert closures.available(kind), f"nothing registered for {kind}"
+
+
+def test_unknown_name_lists_the_valid_ones():
+    with pytest.raises(KeyError) as err:
+        closures.get("frictional", "coulomb")
+    for name in closures.available("frictional"):
+        assert name in str(err.value)
+    with pytest.raises(KeyError, match="radial"):
+        closures.get("no_such_kind", "x")
+
+
+# ----------------------------------------------------------------------------- radial
+@pytest.mark.parametrize("name", _registered("radial"))
+def test_radial_shape_sign_monotone_and_derivative(name):
+    f = closures.get("radial", name)
+    eps = np.random.default_rng(1).uniform(0.0, 0.85, SHAPE)
+    g0, dg0 = f(eps)
+    assert g0.shape == SHAPE and dg0.shape == SHAPE and g0.dtype == np.float64
+    assert np.all(np.isfinite(g0)) and np.all(g0 >= 1.0)
+    g_line = f(EPS).g0
+    assert np.all(np.diff(g_line) > 0.0), "g0 must rise with eps"
+    assert f(0.0).g0 == pytest.approx(1.0, abs=0, rel=1e-15)  # ideal-gas limit
+    x = np.linspace(0.01, 0.8, 40)
+    np.testing.assert_allclose(f(x).dg0_deps, _central(lambda e: f(e).g0, x, 1e-6), rtol=1e-7)
+
+
+# ----------------------------------------------------------------------------- kinetic
+@pytest.mark.parametrize("name", _registered("kinetic"))
+def test_kinetic_shape_sign_and_derivatives(name):
+    entry = closures.entry("kinetic", name)
+    params = entry.params()
+    rng = np.random.default_rng(2)
+    eps = rng.uniform(0.0, 0.85, SHAPE)
+    theta = rng.uniform(0.0, 1.0, SHAPE)
+    res = entry.func(eps, theta, params)
+    for field, value in zip(res._fields, res):
+        assert np.shape(value) == SHAPE, field
+        assert np.all(np.isfinite(value)), field
+        assert np.all(np.asarray(value) >= 0.0), f"{field} must be non-negative"
+
+    x = np.linspace(0.02, 0.8, 30)
+    th = np.full_like(x, 0.37)
+    r = entry.func(x, th, params)
+    np.testing.assert_allclose(r.dp_s_deps, _central(lambda e: entry.func(e, th, params).p_s, x, 1e-6), rtol=1e-7)
+    np.testing.assert_allclose(r.dp_s_dtheta, _central(lambda t: entry.func(x, t, params).p_s, th, 1e-6), rtol=1e-7)
+    np.testing.assert_allclose(r.ddissipation_dtheta,
+                               _central(lambda t: entry.func(x, t, params).dissipation, th, 1e-6), rtol=1e-7)
+
+
+# ----------------------------------------------------------------------------- frictional
+STATES = [  # (theta, div_v, strain_sq): sheared, compacting, dilating, strongly compacting
+    (1e-4, 0.0, 1.0), (1e-4, -0.3, 2.0), (1e-3, 0.4, 0.5), (0.0, -50.0, 1e-2)]
+
+
+@pytest.mark.parametrize("name", _registered("frictional"))
+@pytest.mark.parametrize("state", STATES)
+def test_frictional_shape_sign_and_derivative(name, state):
+    entry = closures.entry("frictional", name)
+    params = entry.params()
+    theta, div_v, strain_sq = state
+    eps = np.random.default_rng(3).uniform(0.0, params.eps_max + 0.02, SHAPE)
+    res = entry.func(eps, theta, div_v, strain_sq, params)
+    for field, value in zip(res._fields, res):
+        assert np.shape(value) == SHAPE, field
+        assert np.all(np.isfinite(value)), field
+    for field in ("p_c", "dp_c_deps", "p_f", "dp_f_deps", "mu_f"):
+        assert np.all(getattr(res, field) >= 0.0), f"{field} must be non-negative"
+    assert np.all(res.p_f[eps <= getattr(params, "eps_min", params.eps_max)] == 0.0), \
+        "no frictional pressure below the friction onset"
+
+    # derivatives, away from the switch points of the piecewise laws
+    onset = getattr(params, "eps_min", params.eps_max)
+    below = np.linspace(onset + 0.01, params.eps_max - 0.01, 15) if onset < params.eps_max else []
+    x = np.concatenate([below, np.linspace(params.eps_max + 0.002, params.eps_max + 0.02, 10)])
+    r = entry.func(x, theta, div_v, strain_sq, params)
+    h = 1e-8
+    fd_c = _central(lambda e: entry.func(e, theta, div_v, strain_sq, params).p_c, x, h)
+    fd_f = _central(lambda e: entry.func(e, theta, div_v, strain_sq, params).p_f, x, h)
+    np.testing.assert_allclose(r.dp_c_deps, fd_c, rtol=1e-5)
+    np.testing.assert_allclose(r.dp_f_deps, fd_f, rtol=1e-5, atol=1e-12 * np.max(np.abs(fd_f)))
+
+
+@pytest.mark.parametrize("name", _registered("frictional"))
+def test_frictional_pressure_never_falls_with_eps_below_packing(name):
+    entry = closures.entry("frictional", name)
+    params = entry.params()
+    x = np.linspace(0.0, params.eps_max - 1e-6, 2000)
+    p_c = entry.func(x, 1e-4, 0.0, 1.0, params).p_c
+    assert np.all(np.diff(p_c) >= 0.0)
+
+
+# ----------------------------------------------------------------------------- wall
+@pytest.mark.parametrize("name", _registered("wall"))
+def test_wall_shape_and_signs(name):
+    entry = closures.entry("wall", name)
+    params = entry.params()
+    rng = np.random.default_rng(4)
+    eps = rng.uniform(0.0, 0.6, SHAPE)
+    theta = rng.uniform(0.0, 1.0, SHAPE)
+    u_slip = rng.uniform(-5.0, 5.0, SHAPE)
+    p_f = rng.uniform(0.0, 100.0, SHAPE)
+    res = entry.func(eps, theta, u_slip, p_f, params)
+    for field, value in zip(res._fields, res):
+        assert np.shape(value) == SHAPE, field
+        assert np.all(np.isfinite(value)), field
+    # the wall traction opposes the slip: same sign as u_slip (the bed is pulled back)
+    assert np.all(res.shear_stress * u_slip >= 0.0)
+    assert np.all(res.production >= 0.0) and np.all(res.dissipation >= 0.0)
