@@ -1,0 +1,230 @@
+"""One run loop for every model: stop criteria, schedules, callbacks, progress, NaN guard and
+checkpoints. The physics models know nothing of it.
+
+A model is any object with
+
+* ``time`` [s] and ``iteration`` (int) attributes,
+* ``step()``: advance by one step of the model's own choosing (a time step, a pseudo-time
+  step, a Newton step, a batch of DEM steps),
+* ``state() -> dict`` and ``load_state(dict)``: everything needed to continue bit for bit,
+* ``check() -> str | None``: ``None`` when the state is healthy, else what is wrong
+  (a NaN, a negative solids fraction or temperature...),
+* optionally ``diagnostics() -> dict[str, float]`` and ``progress_text() -> str``.
+
+Example::
+
+    sim = Simulation(model, stop_iteration=500, stop_when=lambda m: m.residual < 1e-10)
+    sim.add_callback(IterationInterval(10), lambda sim: print(sim.model.residual))
+    sim.run()
+"""
+from __future__ import annotations
+
+import copy
+import time as _time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+from granflow.errors import RunAborted
+
+CHECKPOINT_NAME = "checkpoint.npz"
+LAST_GOOD_NAME = "last_good.npz"
+
+
+# --------------------------------------------------------------------------- schedules
+@dataclass
+class IterationInterval:
+    """Fires every ``n`` iterations."""
+
+    n: int
+
+    def due(self, sim: "Simulation") -> bool:
+        return sim.model.iteration % self.n == 0
+
+
+@dataclass
+class TimeInterval:
+    """Fires each time the model clock passes a multiple of ``interval`` [s]."""
+
+    interval: float
+    _next: float | None = None
+
+    def due(self, sim: "Simulation") -> bool:
+        if self._next is None:
+            self._next = (int(sim.model.time / self.interval) + 1) * self.interval
+            return False
+        if sim.model.time >= self._next - 1e-12 * self.interval:
+            self._next = (int(sim.model.time / self.interval + 1e-9) + 1) * self.interval
+            return True
+        return False
+
+
+@dataclass
+class WallTimeInterval:
+    """Fires every ``seconds`` of wall-clock time."""
+
+    seconds: float
+    _last: float = field(default_factory=_time.perf_counter)
+
+    def due(self, sim: "Simulation") -> bool:
+        now = _time.perf_counter()
+        if now - self._last >= self.seconds:
+            self._last = now
+            return True
+        return False
+
+
+# --------------------------------------------------------------------------- the loop
+@dataclass
+class Simulation:
+    """Drive ``model`` until a stop criterion holds.
+
+    Parameters
+    ----------
+    model : see the module docstring for the protocol
+    stop_time : stop once ``model.time >= stop_time`` [s]
+    stop_iteration : stop once ``model.iteration >= stop_iteration``
+    stop_when : stop once ``stop_when(model)`` is true (e.g. a converged residual)
+    wall_time_limit : stop after this many wall seconds
+    checkpoint_dir : where checkpoints (and the last good state on failure) go; None: none
+    checkpoint_schedule : when to write a checkpoint (default: every 60 wall seconds)
+    meta : JSON-able data stored in every checkpoint (e.g. the case hash)
+    progress : show a rich progress bar (total from stop_time or stop_iteration)
+    guard_schedule : how often to run ``model.check()`` (default: every iteration)
+    """
+
+    model: Any
+    stop_time: float | None = None
+    stop_iteration: int | None = None
+    stop_when: Callable[[Any], bool] | None = None
+    wall_time_limit: float | None = None
+    checkpoint_dir: str | Path | None = None
+    checkpoint_schedule: Any = None
+    meta: dict = field(default_factory=dict)
+    progress: bool = False
+    description: str = "running"
+    guard_schedule: Any = None
+    callbacks: list = field(default_factory=list)
+    stop_reason: str = ""
+    wall_time: float = 0.0
+
+    def __post_init__(self):
+        if self.stop_time is None and self.stop_iteration is None and self.stop_when is None \
+                and self.wall_time_limit is None:
+            raise ValueError("Simulation needs a stop criterion: stop_time, stop_iteration, stop_when or wall_time_limit")
+        if self.checkpoint_schedule is None:
+            self.checkpoint_schedule = WallTimeInterval(60.0)
+        if self.guard_schedule is None:
+            self.guard_schedule = IterationInterval(1)
+        self._last_good = None
+
+    # -- callbacks and checkpoints
+    def add_callback(self, schedule, func: Callable[["Simulation"], None]) -> None:
+        """Call ``func(sim)`` after every step at which ``schedule.due(sim)`` is true."""
+        self.callbacks.append((schedule, func))
+
+    @property
+    def checkpoint_path(self) -> Path | None:
+        return None if self.checkpoint_dir is None else Path(self.checkpoint_dir) / CHECKPOINT_NAME
+
+    def write_checkpoint(self, state: dict | None = None, name: str = CHECKPOINT_NAME) -> Path | None:
+        """Save the model state (or ``state``) atomically into ``checkpoint_dir``."""
+        if self.checkpoint_dir is None:
+            return None
+        from granflow.io.checkpoint import save_checkpoint
+
+        return save_checkpoint(Path(self.checkpoint_dir) / name, state if state is not None else self.model.state(),
+                               {**self.meta, "time": float(self.model.time), "iteration": int(self.model.iteration)})
+
+    def resume(self) -> bool:
+        """Load the checkpoint from ``checkpoint_dir`` if there is one; True if loaded.
+
+        A checkpoint whose metadata disagrees with this run's ``meta`` (another case) is refused.
+        """
+        path = self.checkpoint_path
+        if path is None or not path.exists():
+            return False
+        from granflow.errors import InputError
+        from granflow.io.checkpoint import load_checkpoint
+
+        state, meta = load_checkpoint(path)
+        for key, value in self.meta.items():
+            if meta.get(key) != value:
+                raise InputError(f"checkpoint {str(path)!r}: {key} = {meta.get(key)!r} does not match this run's {value!r}")
+        self.model.load_state(state)
+        return True
+
+    # -- the loop
+    def _done(self, t0: float) -> str:
+        m = self.model
+        if self.stop_when is not None and self.stop_when(m):
+            return "converged"
+        if self.stop_time is not None and m.time >= self.stop_time * (1 - 1e-12):
+            return "stop_time"
+        if self.stop_iteration is not None and m.iteration >= self.stop_iteration:
+            return "stop_iteration"
+        if self.wall_time_limit is not None and _time.perf_counter() - t0 >= self.wall_time_limit:
+            return "wall_time_limit"
+        return ""
+
+    def _guard(self) -> None:
+        problem = self.model.check()
+        if problem is None:
+            self._last_good = copy.deepcopy(self.model.state())
+            return
+        saved = None
+        if self._last_good is not None:
+            saved = self.write_checkpoint(self._last_good, LAST_GOOD_NAME)
+        where = f"; last good state saved to {saved}" if saved else ""
+        raise RunAborted(f"{problem} at iteration {self.model.iteration}, t = {self.model.time:.6g} s{where}")
+
+    def run(self) -> "Simulation":
+        """Step until a stop criterion holds; return self (``stop_reason`` says which)."""
+        t0 = _time.perf_counter()
+        self._last_good = copy.deepcopy(self.model.state())
+        bar = _Progress(self) if self.progress else None
+        try:
+            while not (reason := self._done(t0)):
+                self.model.step()
+                if self.guard_schedule.due(self):
+                    self._guard()
+                for schedule, func in self.callbacks:
+                    if schedule.due(self):
+                        func(self)
+                if self.checkpoint_dir is not None and self.checkpoint_schedule.due(self):
+                    self.write_checkpoint()
+                if bar:
+                    bar.update()
+        finally:
+            if bar:
+                bar.close()
+            self.wall_time += _time.perf_counter() - t0
+        self._guard()
+        self.stop_reason = reason
+        if self.checkpoint_dir is not None:
+            self.write_checkpoint()
+        return self
+
+
+class _Progress:
+    """A rich progress bar over simulated time or iterations, with the model's own text."""
+
+    def __init__(self, sim: Simulation):
+        from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+
+        self.sim = sim
+        self.by_time = sim.stop_time is not None
+        total = sim.stop_time if self.by_time else sim.stop_iteration
+        self.progress = Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.fields[info]}"),
+                                 TimeElapsedColumn(), TimeRemainingColumn(), transient=True)
+        self.task = self.progress.add_task(sim.description, total=total, info="")
+        self.progress.start()
+
+    def update(self):
+        m = self.sim.model
+        info = m.progress_text() if hasattr(m, "progress_text") else f"iteration {m.iteration}"
+        done = m.time if self.by_time else m.iteration
+        self.progress.update(self.task, completed=done, info=info)
+
+    def close(self):
+        self.progress.stop()
