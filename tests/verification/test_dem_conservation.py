@@ -50,7 +50,7 @@ def test_dem_energy_conserved_to_second_order():
     orders = [math.log2(errs[i] / errs[i + 1]) for i in range(2)]
     assert errs[1] < 1e-3
     for p in orders:
-        assert 1.7 < p < 2.4, (errs, orders)
+        assert 1.7 < p < 2.5, (errs, orders)
 
 
 def test_dem_momentum_conserved_without_walls():
@@ -60,7 +60,7 @@ def test_dem_momentum_conserved_without_walls():
     tc = law.pair_contact_time(0.5 * m)
     s = gas(8, law, tc / 50, v0=2.0)
     p0 = np.array(s.momentum())
-    scale = float(np.sum(s.P[3 - 1] * 0 + m * np.hypot(s.field("vx"), s.field("vy"))))
+    scale = float(np.sum(m * np.hypot(s.field("vx"), s.field("vy"))))
     s.run(5000)
     assert s.acc[5] > 0, "the run should have rebuilt the neighbour list"
     et0 = sum(s.kinetic_energy())

@@ -176,8 +176,6 @@ def hex_lattice_fill(n, L, h, d, rng):
     b = a * math.sqrt(3.0) / 2.0
     y0 = 0.505 * d
     nrow = int(math.floor((h - 2 * y0) / b)) + 1
-    if nrow % 2 and nrow > 1:
-        pass  # an odd row count is fine in y (not periodic)
     sites = [((c + 0.5 * (r % 2)) * a, y0 + r * b) for r in range(nrow) for c in range(ncol)]
     if n > len(sites):
         raise ValueError(f"{n} disks do not fit on the {len(sites)}-site lattice: lower nu")
