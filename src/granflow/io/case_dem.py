@@ -1,0 +1,99 @@
+"""Case model of the DEM shear (Couette) cell, ``kind = "couette_dem"`` (DESIGN.md section 3).
+
+Mass convention: the particle mass is the sphere mass m = pi d^3 rho_s / 6 (1 g for d = 1 cm,
+rho_s = 6000/pi kg/m^3), and the stiffnesses are given per particle mass, k/m [1/s^2].
+"""
+from __future__ import annotations
+
+from typing import Literal
+
+from pydantic import Field, model_validator
+
+from granflow.io.case import Frozen, Particles, register_case_kind
+
+
+class DEMContact(Frozen):
+    """Contact law ``hooke_history`` (LAMMPS gran/hooke/history + fix wall/gran hooke/history)."""
+
+    model: Literal["hooke_history"] = "hooke_history"
+    k_n_over_m: float = Field(8.0e10, gt=0.0, description="normal stiffness per particle mass [1/s^2]")
+    k_t_over_m: float = Field(8.0e10, gt=0.0, description="tangential stiffness per particle mass [1/s^2]")
+    e_w: float = Field(0.8, gt=0.0, le=1.0, description="particle-wall restitution [-]")
+    mu: float = Field(0.5, ge=0.0, description="particle-particle friction coefficient [-]")
+    mu_w: float = Field(0.5, ge=0.0, description="particle-wall friction coefficient [-]")
+    inertia: Literal["sphere", "disk"] = Field(
+        "sphere", description="moment of inertia: sphere 2/5 m r^2 (matches the sphere mass) or disk 1/2 m r^2")
+
+
+class DEMGeometry(Frozen):
+    """Walls at y = 0 and y = h moving at -U_w and +U_w along x; periodic in x."""
+
+    h_over_d: float = Field(40.0, ge=4.0, description="gap between the walls in diameters [-]")
+    L_over_d: float = Field(40.0, ge=4.0, description="periodic length in diameters [-]")
+    nu: float = Field(0.75, gt=0.0, le=0.85, description="mean area fraction [-] (lattice start fits up to ~0.85)")
+    U_w: float = Field(10.0, gt=0.0, description="wall speed [m/s]")
+
+
+class DEMNumerics(Frozen):
+    """Time step, neighbour list and the initial state."""
+
+    dt_over_tc: float = Field(50.0, ge=10.0, description="steps per particle-particle contact time t_c [-]")
+    skin_over_d: float = Field(0.1, gt=0.0, le=1.0, description="neighbour-list skin in diameters [-]")
+    seed: int = Field(1, ge=0, description="seed of the initial lattice vacancies and velocities")
+    v0_over_U: float = Field(0.1, ge=0.0, description="initial random velocity scale / U_w [-]")
+    batch_steps: int = Field(2000, ge=1, description="steps per compiled call (between Python returns)")
+
+
+class DEMRun(Frozen):
+    """Durations in strain units 2 U_w t / h, averaging and output controls."""
+
+    preset: Literal["paper", "quick"] = Field(
+        "paper", description="paper: the case's k/m; quick: k/m lowered to quick_stiffness (U_w/d)^2")
+    quick_stiffness: float = Field(1.0e3, ge=1.0e3, description="k/(m (U_w/d)^2) of the quick preset [-]")
+    settle_strain: float = Field(250.0, ge=0.0, description="strain before averaging starts [-]")
+    average_strain: float = Field(500.0, gt=0.0, description="strain averaged over [-]")
+    n_bins: int = Field(40, ge=1, le=10000, description="bins across the gap [-]")
+    n_blocks: int = Field(20, ge=2, description="blocks for the block standard errors [-]")
+    samples_per_block: int = Field(50, ge=1, description="snapshots per block [-]")
+    series_strain: float = Field(1.0, gt=0.0, description="strain between time-series records [-]")
+    checkpoint_wall_s: float = Field(60.0, gt=0.0, description="wall seconds between checkpoints [s]")
+
+
+@register_case_kind
+class CouetteDEMCase(Frozen):
+    """The DEM shear cell of the paper's fig 3-4: gravity-free, periodic x, two moving walls."""
+
+    kind: Literal["couette_dem"]
+    name: str = "couette_dem"
+    particles: Particles
+    contact: DEMContact = DEMContact()
+    geometry: DEMGeometry = DEMGeometry()
+    numerics: DEMNumerics = DEMNumerics()
+    run: DEMRun = DEMRun()
+
+    @model_validator(mode="after")
+    def _consistent(self):
+        if self.run.preset == "quick" and self.quick_k_over_m() > self.contact.k_n_over_m:
+            raise ValueError(
+                f"run.quick_stiffness = {self.run.quick_stiffness!r}: the quick preset must not be stiffer "
+                f"than contact.k_n_over_m = {self.contact.k_n_over_m!r} (at most "
+                f"{self.contact.k_n_over_m / (self.geometry.U_w / self.particles.d) ** 2!r})")
+        return self
+
+    def quick_k_over_m(self) -> float:
+        return self.run.quick_stiffness * (self.geometry.U_w / self.particles.d) ** 2
+
+    def to_params(self):
+        """The engine's ``ShearCellParams`` for this case (with the preset applied)."""
+        from granflow.dem.cases import ShearCellParams, quick_preset
+
+        p = ShearCellParams(
+            d=self.particles.d, rho_s=self.particles.rho_s, h_over_d=self.geometry.h_over_d,
+            L_over_d=self.geometry.L_over_d, nu=self.geometry.nu, U_w=self.geometry.U_w,
+            k_n_over_m=self.contact.k_n_over_m, k_t_over_m=self.contact.k_t_over_m,
+            e=self.particles.e, e_w=self.contact.e_w, mu=self.contact.mu, mu_w=self.contact.mu_w,
+            dt_over_tc=self.numerics.dt_over_tc, skin_over_d=self.numerics.skin_over_d,
+            inertia=self.contact.inertia, v0_over_U=self.numerics.v0_over_U, seed=self.numerics.seed)
+        if self.run.preset == "quick":
+            p = quick_preset(p, self.run.quick_stiffness)
+        return p
