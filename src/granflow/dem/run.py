@@ -1,0 +1,291 @@
+"""Runner of the ``couette_dem`` case: the shear cell driven by the shared run loop.
+
+``ShearCellModel`` follows the protocol of ``granflow.simulation`` (time, iteration, step,
+state/load_state, check, diagnostics, progress_text). Every event (a profile sample, a
+time-series record, the end of a compiled batch) falls on a fixed step number, so a run
+resumed from any checkpoint takes exactly the same steps as an uninterrupted one.
+"""
+from __future__ import annotations
+
+import math
+import sys
+import time as _time
+
+import numpy as np
+
+from granflow.api import register_runner
+from granflow.dem import engine as E
+from granflow.dem.cases import MASS_CONVENTION, ShearCellParams, shear_cell
+from granflow.dem.measure import ProfileAccumulator
+from granflow.dem.system import DEMSystem
+
+__all__ = ["ShearCellModel", "run_case", "figure", "profiles_dataset"]
+
+SERIES = ("strain", "kinetic_energy", "rotational_energy", "wall_shear_stress_top",
+          "wall_normal_stress_top", "wall_shear_stress_bottom", "wall_normal_stress_bottom",
+          "max_overlap", "rebuilds")
+
+THETA_DEFINITION = ("Theta = (<u'u'> + <v'v'>)/2, translational, fluctuations about the bin's "
+                    "time-averaged mean velocity (DESIGN.md section 2)")
+
+#: assumed speed for the cost line printed before a run [particle-steps/s]
+_ASSUMED_SPEED = 3.0e7
+
+
+class ShearCellModel:
+    """The shear cell as a steppable model with profile and time-series measurement.
+
+    Parameters
+    ----------
+    params : ShearCellParams
+    settle_strain, average_strain : float
+        Strain units (2 U_w t / h) before and during averaging.
+    n_bins, n_blocks, samples_per_block : int
+        Profile bins across the gap; the averaging window is split into ``n_blocks`` blocks
+        of ``samples_per_block`` evenly spaced snapshots.
+    series_strain : float
+        Strain between time-series records.
+    batch_steps : int
+        Most steps per compiled call.
+    """
+
+    def __init__(self, params: ShearCellParams, settle_strain=250.0, average_strain=500.0,
+                 n_bins=40, n_blocks=20, samples_per_block=50, series_strain=1.0,
+                 batch_steps=2000, system: DEMSystem | None = None):
+        self.params = params
+        self.system = system if system is not None else shear_cell(params)
+        dt = params.dt
+        t_strain = 1.0 / params.strain_rate
+        self.settle_steps = int(math.ceil(settle_strain * t_strain / dt))
+        n_samples = n_blocks * samples_per_block
+        self.sample_every = max(1, int(round(average_strain * t_strain / dt / n_samples)))
+        self.total_steps = self.settle_steps + self.sample_every * n_samples
+        self.series_every = max(1, int(round(series_strain * t_strain / dt)))
+        self.batch_steps = int(batch_steps)
+        self.profiles = ProfileAccumulator(params.L, params.h, n_bins, samples_per_block)
+        self.series = {k: [] for k in ("time",) + SERIES}
+        self._problem = None
+        self._wall = 0.0
+        self._psteps = 0
+
+    # ---- protocol
+    @property
+    def time(self):
+        return self.system.time
+
+    @property
+    def iteration(self):
+        return self.system.step_count
+
+    def _next_event(self, s):
+        nxt = [(s // self.series_every + 1) * self.series_every,
+               (s // self.batch_steps + 1) * self.batch_steps, self.total_steps]
+        if s < self.settle_steps + self.sample_every:
+            nxt.append(self.settle_steps + self.sample_every)
+        else:
+            nxt.append(self.settle_steps + ((s - self.settle_steps) // self.sample_every + 1) * self.sample_every)
+        return min(n for n in nxt if n > s)
+
+    def step(self):
+        sys_ = self.system
+        s = sys_.step_count
+        target = self._next_event(s)
+        t0 = _time.perf_counter()
+        try:
+            sys_.run(target - s)
+        except FloatingPointError as exc:
+            self._problem = str(exc)
+            return
+        self._wall += _time.perf_counter() - t0
+        self._psteps += (target - s) * sys_.n
+        s = sys_.step_count
+        if s % self.series_every == 0:
+            self._record_series()
+        if s > self.settle_steps and (s - self.settle_steps) % self.sample_every == 0:
+            P = sys_.P
+            self.profiles.sample(P[E.IY], P[E.IVX], P[E.IVY], P[E.IR])
+
+    def _record_series(self):
+        sys_ = self.system
+        acc = sys_.acc
+        n = max(acc[E.A_STEPS], 1.0)
+        L = self.params.L
+        et, er = sys_.kinetic_energy()
+        rec = {
+            "time": sys_.time, "strain": sys_.time * self.params.strain_rate,
+            "kinetic_energy": et + er, "rotational_energy": er,
+            # forces on the walls from the particles per unit wall length [N/m], averaged over
+            # the steps since the last record; normal positive when the bed pushes the wall out
+            "wall_shear_stress_top": acc[E.A_FX_HI] / n / L,
+            "wall_normal_stress_top": acc[E.A_FY_HI] / n / L,
+            "wall_shear_stress_bottom": acc[E.A_FX_LO] / n / L,
+            "wall_normal_stress_bottom": -acc[E.A_FY_LO] / n / L,
+            "max_overlap": acc[E.A_MAXOVL], "rebuilds": acc[E.A_REBUILDS],
+        }
+        for k, v in rec.items():
+            self.series[k].append(float(v))
+        acc[:] = 0.0
+
+    def check(self):
+        if self._problem is not None:
+            return self._problem
+        if not np.all(np.isfinite(self.system.P)):
+            return "non-finite particle state"
+        return None
+
+    def diagnostics(self):
+        return {"particle_steps_per_s": self._psteps / self._wall if self._wall > 0 else 0.0,
+                "strain": self.system.time * self.params.strain_rate}
+
+    def progress_text(self):
+        d = self.diagnostics()
+        return f"strain {d['strain']:.1f}, {d['particle_steps_per_s'] / 1e6:.1f} M particle-steps/s"
+
+    def state(self):
+        st = {f"sys_{k}": v for k, v in self.system.state_dict().items()}
+        st.update({f"prof_{k}": v for k, v in self.profiles.state_dict().items()})
+        st.update({f"series_{k}": np.array(v, dtype=np.float64) for k, v in self.series.items()})
+        return st
+
+    def load_state(self, st):
+        self.system = DEMSystem.from_state_dict({k[4:]: v for k, v in st.items() if k.startswith("sys_")})
+        self.profiles.load_state_dict({k[5:]: v for k, v in st.items() if k.startswith("prof_")})
+        self.series = {k: [float(x) for x in np.asarray(st[f"series_{k}"])] for k in self.series}
+        self._problem = None
+
+
+def profiles_dataset(res, U_w, h, series=None, attrs=None):
+    """The profile Dataset (coordinate ``y_over_h``) from ``ProfileAccumulator.result()``-like
+    data, with optional time series; shared by the runner and ``import-lammps``."""
+    import xarray as xr
+
+    y = np.asarray(res["y"]) / h
+    data = {}
+    units = {"area_fraction": "1", "u": "m/s", "theta": "m^2/s^2", "v": "m/s"}
+    for k in ("area_fraction", "u", "theta", "v"):
+        if k not in res:
+            continue
+        data[k] = ("y_over_h", np.asarray(res[k]), {"units": units[k]})
+        data[f"se_{k}"] = ("y_over_h", np.asarray(res[f"se_{k}"]),
+                           {"units": units[k], "long_name": f"block standard error of {k}"})
+    data["u_over_U_w"] = ("y_over_h", np.asarray(res["u"]) / U_w, {"units": "1"})
+    data["theta_over_U_w2"] = ("y_over_h", np.asarray(res["theta"]) / U_w**2, {"units": "1"})
+    data["theta"][2]["definition"] = THETA_DEFINITION
+    coords = {"y_over_h": ("y_over_h", y, {"units": "1", "long_name": "bin centre / gap h"})}
+    if series and len(series.get("time", [])):
+        coords["time"] = ("time", np.asarray(series["time"]), {"units": "s"})
+        su = {"strain": "1", "kinetic_energy": "J", "rotational_energy": "J", "max_overlap": "1",
+              "rebuilds": "1"}
+        for k in SERIES:
+            if k in series:
+                data[k] = ("time", np.asarray(series[k]),
+                           {"units": su.get(k, "N/m (2D: force on the wall per unit length)")})
+    return xr.Dataset(data, coords=coords, attrs=dict(attrs or {}))
+
+
+def _steady_evidence(series, t_start):
+    """Means of KE and top-wall shear stress over the two halves of the averaging window."""
+    t = np.asarray(series["time"])
+    sel = t > t_start
+    out = {}
+    for k in ("kinetic_energy", "wall_shear_stress_top"):
+        v = np.asarray(series[k])[sel]
+        if v.size >= 4:
+            a, b = v[: v.size // 2].mean(), v[v.size // 2:].mean()
+            out[f"steady_{k}_first_half"] = float(a)
+            out[f"steady_{k}_second_half"] = float(b)
+            out[f"steady_{k}_rel_change"] = float((b - a) / abs(a)) if a != 0 else float("nan")
+    return out
+
+
+def _cost_line(model: ShearCellModel):
+    p = model.params
+    work = model.total_steps * p.n_particles
+    return (f"DEM shear cell: {p.n_particles} disks, dt = {p.dt:.4g} s (t_c/{p.dt_over_tc:g}), "
+            f"{model.total_steps} steps ({model.total_steps * p.dt:.3g} s simulated), "
+            f"~{work / _ASSUMED_SPEED / 60:.1f} min at {_ASSUMED_SPEED / 1e6:.0f} M particle-steps/s")
+
+
+def figure(ds, path):
+    """Three profiles across the gap (area fraction, u/U_w, Theta/U_w^2) with block errors."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from granflow.io.atomic import atomic_path
+
+    U = float(ds.attrs.get("U_w", 1.0))
+    y = ds["y_over_h"].values
+    fig, axes = plt.subplots(1, 3, figsize=(11, 4), sharey=True)
+    panels = [("area_fraction", 1.0, r"area fraction $\nu$"), ("u", U, r"$u/U_w$"),
+              ("theta", U * U, r"$\Theta/U_w^2$")]
+    for ax, (k, scale, label) in zip(axes, panels):
+        ax.errorbar(ds[k].values / scale, y, xerr=2 * ds[f"se_{k}"].values / scale, fmt="o-", ms=3,
+                    capsize=2)
+        ax.set_xlabel(label)
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("y/h")
+    fig.suptitle(f"DEM shear cell ({ds.attrs.get('preset_note', '')}); bars: 2 block s.e.", fontsize=9)
+    fig.tight_layout()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png", dpi=120)
+    plt.close(fig)
+    return path
+
+
+def _run_attrs(case, model: ShearCellModel):
+    from granflow.io.netcdf import provenance_attrs
+
+    p = model.params
+    attrs = provenance_attrs(case)
+    quick = case.run.preset == "quick"
+    note = (f"QUICK PRESET: k/m lowered to {p.k_n_over_m:.4g} 1/s^2, stiffness number "
+            f"k/(m (U_w/d)^2) = {p.stiffness_number:.4g} instead of the case's "
+            f"{case.contact.k_n_over_m / (p.U_w / p.d) ** 2:.4g}; Theta is expected higher than "
+            f"at the paper's stiffness" if quick else
+            f"paper stiffness k/m = {p.k_n_over_m:.4g} 1/s^2 (stiffness number {p.stiffness_number:.4g})")
+    attrs.update({
+        "mass_convention": MASS_CONVENTION, "preset": case.run.preset, "preset_note": note,
+        "stiffness_number": p.stiffness_number, "k_n_over_m": p.k_n_over_m, "U_w": p.U_w, "h": p.h,
+        "L": p.L, "d": p.d, "n_particles": p.n_particles, "dt": p.dt, "t_c": p.t_c,
+        "mass": p.mass, "inertia": p.inertia, "contact_law": "hooke_history (LAMMPS gran/hooke/history)",
+        "theta_definition": THETA_DEFINITION,
+        "average_from_time": model.settle_steps * p.dt, "average_to_time": model.total_steps * p.dt,
+        "average_from_strain": model.settle_steps * p.dt * p.strain_rate,
+        "average_to_strain": model.total_steps * p.dt * p.strain_rate,
+        "wall_velocities": "y = 0 wall at -U_w, y = h wall at +U_w (x direction)",
+    })
+    attrs.update(_steady_evidence(model.series, model.settle_steps * p.dt))
+    return attrs
+
+
+def _make_model(case):
+    r = case.run
+    return ShearCellModel(case.to_params(), settle_strain=r.settle_strain,
+                          average_strain=r.average_strain, n_bins=r.n_bins, n_blocks=r.n_blocks,
+                          samples_per_block=r.samples_per_block, series_strain=r.series_strain,
+                          batch_steps=case.numerics.batch_steps)
+
+
+@register_runner("couette_dem", figure=figure, stem="couette_dem")
+def run_case(case, options):
+    """Run the DEM shear cell to the end of its averaging window; return the profile Dataset."""
+    from granflow.api import case_hash
+    from granflow.simulation import Simulation, WallTimeInterval
+
+    model = _make_model(case)
+    sim = Simulation(model, stop_iteration=model.total_steps, checkpoint_dir=options.checkpoint_dir,
+                     checkpoint_schedule=WallTimeInterval(case.run.checkpoint_wall_s),
+                     meta={"case_hash": case_hash(case)}, progress=not options.quiet,
+                     description="DEM shear cell")
+    if options.resume:
+        sim.resume()
+    if not options.quiet:
+        print(_cost_line(model), file=sys.stderr)
+        if case.run.preset == "quick":
+            print(_run_attrs(case, model)["preset_note"], file=sys.stderr)
+    sim.run()
+    res = model.profiles.result()
+    series = {k: np.asarray(v) for k, v in model.series.items()}
+    return profiles_dataset(res, model.params.U_w, model.params.h, series, _run_attrs(case, model))
