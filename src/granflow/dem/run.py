@@ -226,7 +226,10 @@ def figure(ds, path):
         ax.set_xlabel(label)
         ax.grid(alpha=0.3)
     axes[0].set_ylabel("y/h")
-    fig.suptitle(f"DEM shear cell ({ds.attrs.get('preset_note', '')}); bars: 2 block s.e.", fontsize=9)
+    import textwrap
+
+    title = f"DEM shear cell: {ds.attrs.get('preset_note', '')}; bars: 2 block standard errors"
+    fig.suptitle("\n".join(textwrap.wrap(title, 120)), fontsize=8)
     fig.tight_layout()
     with atomic_path(path) as tmp:
         fig.savefig(tmp, format="png", dpi=120)
