@@ -1,0 +1,109 @@
+"""``granflow dem ...``: the bridge to LAMMPS for DEM cases (a thin layer, no physics).
+
+- ``granflow dem export-lammps CASE.toml DIR``: a LAMMPS input and data file for the same case
+  (same contact law, walls, time step and initial state), dumping snapshots over the case's
+  averaging window.
+- ``granflow dem import-lammps DUMP... [-o OUT]``: LAMMPS dumps to the same profile NetCDF as
+  ``granflow run`` writes (area fraction, u, theta and their block standard errors).
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+from granflow.errors import InputError
+
+__all__ = ["add_dem_commands"]
+
+
+def add_dem_commands(subparsers) -> None:
+    """Add the ``dem`` command and its sub-commands to the top-level ``subparsers``."""
+    p = subparsers.add_parser("dem", help="DEM tools: export a case to LAMMPS, import LAMMPS dumps")
+    sub = p.add_subparsers(dest="dem_command", required=True)
+
+    e = sub.add_parser("export-lammps", help="write a LAMMPS input and data file for a DEM case")
+    e.add_argument("case", help="case file (TOML, kind couette_dem)")
+    e.add_argument("directory", help="output folder")
+    e.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a case value")
+    e.add_argument("--steps", type=int, default=None,
+                   help="steps to run (default: the case's settle + averaging steps, with dumps)")
+    e.set_defaults(func=_cmd_export)
+
+    i = sub.add_parser("import-lammps", help="turn LAMMPS dumps into the profile NetCDF")
+    i.add_argument("dumps", nargs="+", help="LAMMPS text dumps (dump custom: id x y vx vy radius)")
+    i.add_argument("-o", "--output", default="lammps_profiles.nc", help="NetCDF file to write")
+    i.add_argument("--n-bins", type=int, default=40, help="bins across the gap (default 40)")
+    i.add_argument("--blocks", type=int, default=10, help="blocks for the standard errors (default 10)")
+    i.add_argument("--U-w", dest="U_w", type=float, default=10.0, help="wall speed [m/s] for u/U_w (default 10)")
+    i.add_argument("--skip", type=int, default=0, help="snapshots to drop at the start (not yet steady)")
+    i.set_defaults(func=_cmd_import)
+
+
+def _cmd_export(args) -> int:
+    from granflow.dem.cases import shear_cell
+    from granflow.dem.lammps import data_file, input_script
+    from granflow.dem.run import _make_model
+    from granflow.io.atomic import write_text
+    from granflow.io.case import load_case
+
+    case = load_case(args.case, args.set)
+    if case.kind != "couette_dem":
+        raise InputError(f"kind = {case.kind!r}: export-lammps handles kind 'couette_dem' only")
+    if args.steps is not None and args.steps < 1:
+        raise InputError(f"--steps {args.steps}: must be at least 1")
+    params = case.to_params()
+    model = _make_model(case)
+    out = Path(args.directory)
+    data_name = f"data.{case.name}"
+    if args.steps is None:
+        script = input_script(params, data_name, model.total_steps, dump_every=model.sample_every,
+                              dump_start=model.settle_steps, dump_name=f"dump.{case.name}")
+    else:
+        script = input_script(params, data_name, args.steps)
+    paths = [write_text(out / data_name, data_file(shear_cell(params), params)),
+             write_text(out / f"in.{case.name}", script)]
+    for path in paths:
+        print(path)
+    return 0
+
+
+def _cmd_import(args) -> int:
+    import numpy as np
+
+    from granflow import __version__
+    from granflow.dem.cases import MASS_CONVENTION
+    from granflow.dem.lammps import parse_dump
+    from granflow.dem.measure import ProfileAccumulator
+    from granflow.dem.run import profiles_dataset
+    from granflow.io.netcdf import git_commit, write_dataset
+
+    snaps = []
+    for name in args.dumps:
+        try:
+            text = Path(name).read_text()
+        except OSError as exc:
+            raise InputError(f"dump {name!r}: cannot be read ({exc.strerror})") from None
+        try:
+            snaps.extend(parse_dump(text))
+        except ValueError as exc:
+            raise InputError(f"dump {name!r}: {exc}") from None
+    snaps.sort(key=lambda s: s.timestep)
+    snaps = snaps[args.skip:]
+    if args.n_bins < 1:
+        raise InputError(f"--n-bins {args.n_bins}: must be at least 1")
+    if args.blocks < 2 or len(snaps) < args.blocks:
+        raise InputError(f"--blocks {args.blocks}: must be between 2 and the {len(snaps)} snapshots")
+    (xlo, xhi), (ylo, yhi), _ = snaps[0].bounds
+    per_block = len(snaps) // args.blocks
+    acc = ProfileAccumulator(xhi - xlo, yhi - ylo, args.n_bins, per_block)
+    for s in snaps[: per_block * args.blocks]:
+        acc.sample(s["y"] - ylo, s["vx"], s["vy"], 0.5 * s["radius"] if "diameter" in s.columns else s["radius"])
+    attrs = {"source": "LAMMPS dumps", "dumps": " ".join(args.dumps), "first_timestep": snaps[0].timestep,
+             "last_timestep": snaps[per_block * args.blocks - 1].timestep, "U_w": args.U_w,
+             "h": yhi - ylo, "L": xhi - xlo, "n_particles": int(len(snaps[0]["y"])),
+             "mass_convention": MASS_CONVENTION + " (as in the input granflow exports)",
+             "granflow_version": __version__, "git_commit": git_commit(),
+             "preset_note": "imported from LAMMPS dumps"}
+    ds = profiles_dataset(acc.result(), args.U_w, yhi - ylo, None, attrs)
+    print(write_dataset(ds, args.output))
+    _ = np
+    return 0

@@ -1,0 +1,144 @@
+"""LAMMPS input for a granflow DEM shear cell, and LAMMPS dumps back into granflow profiles.
+
+Text in, text out: the files are read and written by the CLI (``granflow.cli_dem``), so the
+engine stays free of I/O. The input uses the same contact law as granflow
+(``pair_style gran/hooke/history`` and two ``fix wall/gran hooke/history`` y-planes moving at
+-U_w and +U_w through their ``shear x`` keyword), velocity Verlet through ``fix nve/sphere``
+(sphere inertia 2/5 m r^2, or ``disc`` for 1/2), ``fix enforce2d``, and the same skin.
+
+Mass convention: the data file gives the density rho_s and LAMMPS (29Sep2021) sets the mass of
+a sphere-style atom to 4/3 pi r^3 rho_s, the sphere mass granflow uses; the input also sets the
+mass explicitly (``set ... mass``) so that a LAMMPS release treating 2D density as per area
+gives the same particles.
+"""
+from __future__ import annotations
+
+import io
+import math
+
+import numpy as np
+
+from granflow.dem import engine as E
+from granflow.dem.cases import MASS_CONVENTION, ShearCellParams
+from granflow.dem.system import DEMSystem
+
+__all__ = ["data_file", "input_script", "parse_dump", "DumpSnapshot"]
+
+
+def data_file(system: DEMSystem, params: ShearCellParams, title="granflow couette_dem") -> str:
+    """A LAMMPS data file (atom_style sphere) of the system's current state."""
+    P = system.P
+    order = np.argsort(system.pid)
+    n = system.n
+    out = io.StringIO()
+    out.write(f"# {title}; {MASS_CONVENTION}\n\n{n} atoms\n1 atom types\n\n")
+    out.write(f"0.0 {params.L!r} xlo xhi\n0.0 {params.h!r} ylo yhi\n{-0.5 * params.d!r} {0.5 * params.d!r} zlo zhi\n\n")
+    out.write("Atoms # sphere\n\n")
+    for k, i in enumerate(order):
+        x = float(P[E.IX, i] % params.L)
+        out.write(f"{k + 1} 1 {2 * float(P[E.IR, i])!r} {params.rho_s!r} {x!r} {float(P[E.IY, i])!r} 0.0\n")
+    out.write("\nVelocities\n\n")
+    for k, i in enumerate(order):
+        out.write(f"{k + 1} {float(P[E.IVX, i])!r} {float(P[E.IVY, i])!r} 0.0 0.0 0.0 {float(P[E.IOM, i])!r}\n")
+    return out.getvalue()
+
+
+def input_script(params: ShearCellParams, data_name: str, steps: int, dump_every: int = 0,
+                 dump_start: int = 0, dump_name: str = "dump.couette_dem", thermo_every: int = 10000,
+                 newton: bool = False) -> str:
+    """LAMMPS input running ``steps`` steps of the shear cell from ``data_name``.
+
+    With ``dump_every`` > 0 it writes snapshots (id x y vx vy radius omegaz) every
+    ``dump_every`` steps after ``dump_start`` steps, for ``granflow dem import-lammps``.
+    """
+    law = params.law
+    inertia = "" if params.inertia == "sphere" else " disc"
+    lines = [
+        f"# granflow couette_dem exported for LAMMPS: {params.n_particles} disks, h = {params.h!r} m,",
+        f"# L = {params.L!r} m, U_w = {params.U_w!r} m/s, dt = t_c/{params.dt_over_tc:g} = {params.dt!r} s,",
+        f"# stiffness number k/(m (U_w/d)^2) = {params.stiffness_number:.6g}.",
+        f"# {MASS_CONVENTION}",
+        "units si",
+        "dimension 2",
+        "atom_style sphere",
+        "boundary p f p",
+        f"newton {'on' if newton else 'off'}",
+        "comm_modify vel yes",
+        f"read_data {data_name}",
+        f"set type 1 mass {params.mass!r}",
+        f"neighbor {params.skin_over_d * params.d!r} bin",
+        "neigh_modify delay 0 every 1 check yes",
+        # gamma_t = gamma_n / 2 and dampflag 1: tangential damping half the normal one
+        f"pair_style gran/hooke/history {law.k_n!r} {law.k_t!r} {law.gamma_n!r} {law.gamma_t!r} {law.mu!r} 1",
+        "pair_coeff * *",
+        f"fix wlo all wall/gran hooke/history {law.k_n_w!r} {law.k_t_w!r} {law.gamma_n_w!r} "
+        f"{law.gamma_t_w!r} {law.mu_w!r} 1 yplane 0.0 NULL shear x {-params.U_w!r}",
+        f"fix whi all wall/gran hooke/history {law.k_n_w!r} {law.k_t_w!r} {law.gamma_n_w!r} "
+        f"{law.gamma_t_w!r} {law.mu_w!r} 1 yplane NULL {params.h!r} shear x {params.U_w!r}",
+        f"fix integrate all nve/sphere{inertia}",
+        "fix flat all enforce2d",
+        f"timestep {params.dt!r}",
+        f"thermo {int(thermo_every)}",
+    ]
+    if dump_every > 0:
+        if dump_start > 0:
+            lines.append(f"run {int(dump_start)}")
+        lines.append(f"dump snap all custom {int(dump_every)} {dump_name} id x y vx vy radius omegaz")
+        lines.append("dump_modify snap sort id format float %.17g")
+        lines.append(f"run {int(steps - dump_start)}")
+    else:
+        lines.append(f"run {int(steps)}")
+    return "\n".join(lines) + "\n"
+
+
+class DumpSnapshot:
+    """One snapshot of a LAMMPS text dump: timestep, box bounds and named columns (arrays)."""
+
+    def __init__(self, timestep, bounds, columns):
+        self.timestep = timestep
+        self.bounds = bounds  # ((xlo, xhi), (ylo, yhi), (zlo, zhi))
+        self.columns = columns
+
+    def __getitem__(self, k):
+        return self.columns[k]
+
+
+def parse_dump(text: str):
+    """Parse the snapshots of a LAMMPS ``dump custom`` text (several per file are fine).
+
+    Raises
+    ------
+    ValueError
+        If the text is not a dump or lacks a needed column (named in the message).
+    """
+    lines = text.splitlines()
+    snaps = []
+    i = 0
+    while i < len(lines):
+        if not lines[i].startswith("ITEM: TIMESTEP"):
+            if lines[i].strip():
+                raise ValueError(f"line {i + 1}: expected 'ITEM: TIMESTEP', got {lines[i][:40]!r}")
+            i += 1
+            continue
+        step = int(lines[i + 1])
+        if not lines[i + 2].startswith("ITEM: NUMBER OF ATOMS"):
+            raise ValueError(f"line {i + 3}: expected 'ITEM: NUMBER OF ATOMS'")
+        n = int(lines[i + 3])
+        if not lines[i + 4].startswith("ITEM: BOX BOUNDS"):
+            raise ValueError(f"line {i + 5}: expected 'ITEM: BOX BOUNDS'")
+        bounds = tuple(tuple(float(v) for v in lines[i + 5 + k].split()[:2]) for k in range(3))
+        head = lines[i + 8]
+        if not head.startswith("ITEM: ATOMS"):
+            raise ValueError(f"line {i + 9}: expected 'ITEM: ATOMS'")
+        names = head.split()[2:]
+        block = np.loadtxt(io.StringIO("\n".join(lines[i + 9:i + 9 + n])), ndmin=2)
+        if block.shape != (n, len(names)):
+            raise ValueError(f"snapshot at step {step}: {block.shape[0]} rows of {n} atoms")
+        snaps.append(DumpSnapshot(step, bounds, {k: block[:, c] for c, k in enumerate(names)}))
+        i += 9 + n
+    if not snaps:
+        raise ValueError("no snapshot found (not a LAMMPS text dump)")
+    for need in ("y", "vx", "vy", "radius"):
+        if need not in snaps[0].columns:
+            raise ValueError(f"dump column {need!r} missing; dump with: id x y vx vy radius")
+    return snaps
