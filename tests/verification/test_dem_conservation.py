@@ -88,3 +88,25 @@ def test_dem_history_carried_across_rebuilds():
         np.testing.assert_allclose(u, w, rtol=1e-9, atol=1e-12)
     # and the tangential force did act: spins changed from their initial values
     assert abs(a[2][0] - 50.0) > 1.0
+
+
+def test_dem_threaded_kernel_matches_serial():
+    """The threaded force kernel (two race-free passes) follows the serial one to round-off,
+    and gives bit-identical results run twice (deterministic)."""
+    import numba
+
+    from granflow.dem.cases import ShearCellParams, quick_preset, shear_cell
+
+    p = quick_preset(ShearCellParams(h_over_d=12.0, L_over_d=12.0, nu=0.7, seed=2))
+    runs = []
+    for threads in (1, min(2, numba.config.NUMBA_NUM_THREADS), min(2, numba.config.NUMBA_NUM_THREADS)):
+        s = shear_cell(p)
+        s.threads = threads
+        s.run(400)
+        runs.append(s)
+    a, b, c = runs
+    assert a.acc[5] > 0
+    for k in ("P", "H"):
+        assert np.array_equal(getattr(b, k), getattr(c, k))
+    for name in ("x", "y", "vx", "vy", "omega"):
+        np.testing.assert_allclose(b.field(name), a.field(name), rtol=1e-9, atol=1e-9)

@@ -24,7 +24,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 # particle fields (rows of P)
 IX, IY, IVX, IVY, IOM, IFX, IFY, ITQ, IR, IM, II, IWLO, IWHI, IX0, IY0 = range(15)
@@ -220,6 +220,59 @@ def rebuild(P, pid, nb_start, nb_j, H, geom):
     return Pn, pidn, new_start, new_j, Hn
 
 
+@njit(cache=True, inline="always")
+def _pair_force(dx, dy, rsq, radsum, ri, rj, mi, mj, vr1, vr2, omi, omj, s1, s2,
+                kn, kt, gamman, gammat, xmu, dt, update):
+    """Hookean contact with history between two overlapping disks (LAMMPS gran/hooke/history).
+
+    dx, dy = x_i - x_j (minimum image), rsq = dx^2 + dy^2 < radsum^2; vr = v_i - v_j;
+    (s1, s2) the tangential history. Returns the force on i (fpx, fpy), tor3 (the torque on i
+    is -r_i tor3, on j -r_j tor3; the force on j is minus that on i) and the new history.
+    """
+    r = math.sqrt(rsq)
+    rinv = 1.0 / r
+    rsqinv = 1.0 / rsq
+    # normal and tangential parts of the relative velocity
+    vnnr = vr1 * dx + vr2 * dy
+    vn1 = dx * vnnr * rsqinv
+    vn2 = dy * vnnr * rsqinv
+    vt1 = vr1 - vn1
+    vt2 = vr2 - vn2
+    # rotation (z only in 2D): contact-point velocity from both spins
+    wr3 = (ri * omi + rj * omj) * rinv
+    meff = mi * mj / (mi + mj)
+    damp = meff * gamman * vnnr * rsqinv
+    ccel = kn * (radsum - r) * rinv - damp
+    vtr1 = vt1 + dy * wr3
+    vtr2 = vt2 - dx * wr3
+    if update:
+        s1 += vtr1 * dt
+        s2 += vtr2 * dt
+    shrmag = math.sqrt(s1 * s1 + s2 * s2)
+    if update:
+        # keep the history in the current tangent plane
+        rsht = (s1 * dx + s2 * dy) * rsqinv
+        s1 -= rsht * dx
+        s2 -= rsht * dy
+    fs1 = -(kt * s1 + meff * gammat * vtr1)
+    fs2 = -(kt * s2 + meff * gammat * vtr2)
+    fs = math.sqrt(fs1 * fs1 + fs2 * fs2)
+    fn = xmu * abs(ccel * r)
+    if fs > fn:
+        if shrmag != 0.0:
+            # Coulomb: rescale the spring so spring + dashpot equals mu |F_n|
+            c = meff * gammat / kt
+            ratio = fn / fs
+            s1 = ratio * (s1 + c * vtr1) - c * vtr1
+            s2 = ratio * (s2 + c * vtr2) - c * vtr2
+            fs1 *= ratio
+            fs2 *= ratio
+        else:
+            fs1 = 0.0
+            fs2 = 0.0
+    return dx * ccel + fs1, dy * ccel + fs2, rinv * (dx * fs2 - dy * fs1), s1, s2
+
+
 @njit(cache=True)
 def compute_forces(P, nb_start, nb_j, H, geom, law, update, acc):
     """Contact, wall and gravity forces and torques into P[IFX], P[IFY], P[ITQ].
@@ -287,60 +340,14 @@ def compute_forces(P, nb_start, nb_j, H, geom, law, update, acc):
                 H[0, k] = 0.0
                 H[1, k] = 0.0
                 continue
-            r = math.sqrt(rsq)
-            rinv = 1.0 / r
-            rsqinv = 1.0 / rsq
-            ovl = (radsum - r) / radsum
+            ovl = (radsum - math.sqrt(rsq)) / radsum
             if ovl > maxovl:
                 maxovl = ovl
-            # relative velocity, its normal and tangential parts
-            vr1 = vxi - vx[j]
-            vr2 = vyi - vy[j]
-            vnnr = vr1 * dx + vr2 * dy
-            vn1 = dx * vnnr * rsqinv
-            vn2 = dy * vnnr * rsqinv
-            vt1 = vr1 - vn1
-            vt2 = vr2 - vn2
-            # rotation (z only in 2D): contact-point velocity from both spins
-            wr3 = (ri * omi + rad[j] * om[j]) * rinv
-            mj = mass[j]
-            meff = mi * mj / (mi + mj)
-            damp = meff * gamman * vnnr * rsqinv
-            ccel = kn * (radsum - r) * rinv - damp
-            vtr1 = vt1 + dy * wr3
-            vtr2 = vt2 - dx * wr3
-            s1 = H[0, k]
-            s2 = H[1, k]
-            if update:
-                s1 += vtr1 * dt
-                s2 += vtr2 * dt
-            shrmag = math.sqrt(s1 * s1 + s2 * s2)
-            if update:
-                # keep the history in the current tangent plane
-                rsht = (s1 * dx + s2 * dy) * rsqinv
-                s1 -= rsht * dx
-                s2 -= rsht * dy
-            fs1 = -(kt * s1 + meff * gammat * vtr1)
-            fs2 = -(kt * s2 + meff * gammat * vtr2)
-            fs = math.sqrt(fs1 * fs1 + fs2 * fs2)
-            fn = xmu * abs(ccel * r)
-            if fs > fn:
-                if shrmag != 0.0:
-                    # Coulomb: rescale the spring so spring + dashpot equals mu |F_n|
-                    c = meff * gammat / kt
-                    ratio = fn / fs
-                    s1 = ratio * (s1 + c * vtr1) - c * vtr1
-                    s2 = ratio * (s2 + c * vtr2) - c * vtr2
-                    fs1 *= ratio
-                    fs2 *= ratio
-                else:
-                    fs1 = 0.0
-                    fs2 = 0.0
+            fpx, fpy, tor3, s1, s2 = _pair_force(
+                dx, dy, rsq, radsum, ri, rad[j], mi, mass[j], vxi - vx[j], vyi - vy[j], omi, om[j],
+                H[0, k], H[1, k], kn, kt, gamman, gammat, xmu, dt, update)
             H[0, k] = s1
             H[1, k] = s2
-            fpx = dx * ccel + fs1
-            fpy = dy * ccel + fs2
-            tor3 = rinv * (dx * fs2 - dy * fs1)
             fxi += fpx
             fyi += fpy
             tqi -= ri * tor3
@@ -509,6 +516,192 @@ def run_steps(P, pid, nb_start, nb_j, H, geom, law, nsteps, acc):
             vx[i] += a * fx[i]
             vy[i] += a * fy[i]
             om[i] += dtf * tq[i] / inert[i]
+        acc[A_STEPS] += 1.0
+    return P, pid, nb_start, nb_j, H, ok
+
+
+# --------------------------------------------------------------------------- threaded variant
+# The serial kernel scatters each pair's force to both particles, which threads cannot do
+# without races. The threaded kernel works in two race-free passes instead: (1) each pair,
+# owned by its row i, computes its force and history into per-pair arrays; (2) each particle
+# sums the pairs of its own row and of its transposed row in a fixed order. The sums therefore
+# do not depend on the number of threads: results are the same for any thread count (they
+# differ from the serial kernel's only by the order of floating-point additions).
+
+
+@njit(cache=True)
+def transpose_list(nb_start, nb_j, N):
+    """For each particle j, the pair slots k with nb_j[k] == j (CSR: tr_start, tr_k), k ascending."""
+    M = nb_j.size
+    tr_start = np.zeros(N + 1, np.int64)
+    for k in range(M):
+        tr_start[nb_j[k] + 1] += 1
+    for j in range(N):
+        tr_start[j + 1] += tr_start[j]
+    fill = tr_start[:-1].copy()
+    tr_k = np.empty(M, np.int64)
+    for k in range(M):  # k ascending, so each row of the transpose is sorted
+        j = nb_j[k]
+        tr_k[fill[j]] = k
+        fill[j] += 1
+    return tr_start, tr_k
+
+
+@njit(cache=True, parallel=True)
+def compute_forces_threaded(P, nb_start, nb_j, tr_start, tr_k, H, PF, geom, law, update, acc):
+    """``compute_forces`` in two race-free passes over threads (PF: (3, M) pair scratch)."""
+    N = P.shape[1]
+    L = geom[G_L]
+    Ly = geom[G_LY]
+    halfL = 0.5 * L
+    halfLy = 0.5 * Ly
+    periodic_y = geom[G_PERY] != 0.0
+    dt = geom[G_DT]
+    kn = law[0]
+    kt = law[1]
+    gamman = law[2]
+    gammat = law[3]
+    xmu = law[4]
+    x = P[IX]
+    y = P[IY]
+    vx = P[IVX]
+    vy = P[IVY]
+    om = P[IOM]
+    fx = P[IFX]
+    fy = P[IFY]
+    tq = P[ITQ]
+    rad = P[IR]
+    mass = P[IM]
+    gx = geom[G_GX]
+    gy = geom[G_GY]
+    rowmax = np.zeros(N)
+    for i in prange(N):
+        ri = rad[i]
+        for k in range(nb_start[i], nb_start[i + 1]):
+            j = nb_j[k]
+            dx = x[i] - x[j]
+            if dx > halfL:
+                dx -= L
+            elif dx < -halfL:
+                dx += L
+            dy = y[i] - y[j]
+            if periodic_y:
+                if dy > halfLy:
+                    dy -= Ly
+                elif dy < -halfLy:
+                    dy += Ly
+            rsq = dx * dx + dy * dy
+            radsum = ri + rad[j]
+            if rsq >= radsum * radsum:
+                H[0, k] = 0.0
+                H[1, k] = 0.0
+                PF[0, k] = 0.0
+                PF[1, k] = 0.0
+                PF[2, k] = 0.0
+                continue
+            ovl = (radsum - math.sqrt(rsq)) / radsum
+            if ovl > rowmax[i]:
+                rowmax[i] = ovl
+            fpx, fpy, tor3, s1, s2 = _pair_force(
+                dx, dy, rsq, radsum, ri, rad[j], mass[i], mass[j], vx[i] - vx[j], vy[i] - vy[j],
+                om[i], om[j], H[0, k], H[1, k], kn, kt, gamman, gammat, xmu, dt, update)
+            H[0, k] = s1
+            H[1, k] = s2
+            PF[0, k] = fpx
+            PF[1, k] = fpy
+            PF[2, k] = tor3
+    for i in prange(N):
+        a = mass[i] * gx
+        b = mass[i] * gy
+        t = 0.0
+        for k in range(nb_start[i], nb_start[i + 1]):
+            a += PF[0, k]
+            b += PF[1, k]
+            t += PF[2, k]
+        for q in range(tr_start[i], tr_start[i + 1]):
+            k = tr_k[q]
+            a -= PF[0, k]
+            b -= PF[1, k]
+            t += PF[2, k]
+        fx[i] = a
+        fy[i] = b
+        tq[i] = -rad[i] * t
+    acc[A_MAXOVL] = max(acc[A_MAXOVL], rowmax.max())
+    if geom[G_WALLS] != 0.0:
+        _wall_forces(P, geom, law, update, acc)
+
+
+@njit(cache=True, parallel=True)
+def _kick_drift(P, dt):
+    """First half of velocity Verlet; returns the largest squared displacement since the build."""
+    N = P.shape[1]
+    dtf = 0.5 * dt
+    x = P[IX]
+    y = P[IY]
+    vx = P[IVX]
+    vy = P[IVY]
+    om = P[IOM]
+    fx = P[IFX]
+    fy = P[IFY]
+    tq = P[ITQ]
+    m = P[IM]
+    inert = P[II]
+    x0 = P[IX0]
+    y0 = P[IY0]
+    d2 = np.empty(N)
+    for i in prange(N):
+        a = dtf / m[i]
+        vx[i] += a * fx[i]
+        vy[i] += a * fy[i]
+        om[i] += dtf * tq[i] / inert[i]
+        x[i] += dt * vx[i]
+        y[i] += dt * vy[i]
+        ddx = x[i] - x0[i]
+        ddy = y[i] - y0[i]
+        d2[i] = ddx * ddx + ddy * ddy
+    return d2.max() if not np.any(np.isnan(d2)) else np.inf
+
+
+@njit(cache=True, parallel=True)
+def _kick(P, dt):
+    N = P.shape[1]
+    dtf = 0.5 * dt
+    vx = P[IVX]
+    vy = P[IVY]
+    om = P[IOM]
+    fx = P[IFX]
+    fy = P[IFY]
+    tq = P[ITQ]
+    m = P[IM]
+    inert = P[II]
+    for i in prange(N):
+        a = dtf / m[i]
+        vx[i] += a * fx[i]
+        vy[i] += a * fy[i]
+        om[i] += dtf * tq[i] / inert[i]
+
+
+@njit(cache=True)
+def run_steps_threaded(P, pid, nb_start, nb_j, H, geom, law, nsteps, acc):
+    """``run_steps`` with the threaded force kernel (numba threads; rebuilds stay serial)."""
+    N = P.shape[1]
+    dt = geom[G_DT]
+    half_skin_sq = (0.5 * geom[G_SKIN]) ** 2
+    ok = True
+    tr_start, tr_k = transpose_list(nb_start, nb_j, N)
+    PF = np.empty((3, nb_j.size))
+    for step in range(nsteps):
+        maxd = _kick_drift(P, dt)
+        if not (maxd <= 1e300):
+            ok = False
+            break
+        if maxd > half_skin_sq:
+            P, pid, nb_start, nb_j, H = rebuild(P, pid, nb_start, nb_j, H, geom)
+            tr_start, tr_k = transpose_list(nb_start, nb_j, N)
+            PF = np.empty((3, nb_j.size))
+            acc[A_REBUILDS] += 1.0
+        compute_forces_threaded(P, nb_start, nb_j, tr_start, tr_k, H, PF, geom, law, True, acc)
+        _kick(P, dt)
         acc[A_STEPS] += 1.0
     return P, pid, nb_start, nb_j, H, ok
 

@@ -56,6 +56,16 @@ class Box:
             raise ValueError("periodic_y = True needs walls = False (walls are at y = 0 and y = Ly)")
 
 
+def _check_threads(threads):
+    import numba
+
+    threads = int(threads)
+    top = numba.config.NUMBA_NUM_THREADS
+    if not 1 <= threads <= top:
+        raise ValueError(f"threads = {threads!r} outside the allowed range [1, {top}]")
+    return threads
+
+
 class DEMSystem:
     """2D soft-sphere system: state (structure of arrays) plus box, law and time step.
 
@@ -71,6 +81,10 @@ class DEMSystem:
         Neighbour-list skin [m]; pairs within r_i + r_j + skin are listed.
     inertia : {"sphere", "disk"}
         Moment of inertia convention (``INERTIA_FACTORS``).
+    threads : int
+        1: the serial kernel. More: the threaded kernel on that many numba threads (its
+        results do not depend on the thread count, and differ from the serial kernel's only by
+        the order of floating-point additions).
 
     Notes
     -----
@@ -80,7 +94,7 @@ class DEMSystem:
     """
 
     def __init__(self, x, y, vx, vy, omega, radius, mass, box: Box, law: HookeHistory, dt,
-                 skin, inertia="sphere"):
+                 skin, inertia="sphere", threads=1):
         N = len(x)
         if N < 1:
             raise ValueError("a DEM system needs at least one particle")
@@ -105,6 +119,7 @@ class DEMSystem:
         self.dt = float(dt)
         self.skin = float(skin)
         self.inertia = inertia
+        self.threads = _check_threads(threads)
         P = np.zeros((E.NF, N), dtype=np.float64)
         P[E.IX] = x
         P[E.IY] = y
@@ -163,7 +178,13 @@ class DEMSystem:
         if nsteps <= 0:
             return
         before = int(self.acc[E.A_STEPS])
-        self.P, self.pid, self.nb_start, self.nb_j, self.H, ok = E.run_steps(
+        kernel = E.run_steps
+        if self.threads > 1:
+            import numba
+
+            numba.set_num_threads(self.threads)
+            kernel = E.run_steps_threaded
+        self.P, self.pid, self.nb_start, self.nb_j, self.H, ok = kernel(
             self.P, self.pid, self.nb_start, self.nb_j, self.H, self._geom, self._law, nsteps,
             self.acc)
         done = int(self.acc[E.A_STEPS]) - before
@@ -220,6 +241,7 @@ class DEMSystem:
             "nb_j": self.nb_j.copy(), "H": self.H.copy(), "acc": self.acc.copy(),
             "step_count": np.int64(self.step_count), "dt": np.float64(self.dt),
             "skin": np.float64(self.skin), "inertia": np.str_(self.inertia),
+            "threads": np.int64(self.threads),
             "box": np.array([float(v) for v in asdict(self.box).values()]),
             "law": self.law.as_array(),
         }
@@ -237,6 +259,7 @@ class DEMSystem:
         self.dt = float(d["dt"])
         self.skin = float(d["skin"])
         self.inertia = str(d["inertia"])
+        self.threads = _check_threads(int(d["threads"])) if "threads" in d else 1
         self.P = np.ascontiguousarray(d["P"], dtype=np.float64).copy()
         self.pid = np.asarray(d["pid"], dtype=np.int64).copy()
         self.nb_start = np.asarray(d["nb_start"], dtype=np.int64).copy()
