@@ -77,12 +77,11 @@ def tiled(s: DEMSystem, p: ShearCellParams, nx: int) -> tuple[DEMSystem, ShearCe
 
 
 def time_granflow(s: DEMSystem, steps: int, threads: int) -> float:
-    import numba
-
-    numba.set_num_threads(threads)
     warm = DEMSystem.from_state_dict(s.state_dict())
+    warm.threads = threads
     warm.run(10)  # compile or load the cache
     run = DEMSystem.from_state_dict(s.state_dict())
+    run.threads = threads
     t0 = time.perf_counter()
     run.run(steps)
     el = time.perf_counter() - t0
@@ -108,6 +107,8 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--steps", type=int, default=100000, help="steps timed on the small cell")
     ap.add_argument("--develop-strain", type=float, default=30.0)
+    ap.add_argument("--repeats", type=int, default=3,
+                    help="alternate granflow and LAMMPS this many times; keep each one's best")
     ap.add_argument("--no-append", action="store_true", help="print only, do not append to RESULTS.md")
     args = ap.parse_args(argv)
     if shutil.which("lmp") is None:
@@ -122,13 +123,18 @@ def main(argv=None):
     command = "python benchmarks/dem_vs_lammps.py " + " ".join(argv if argv is not None else sys.argv[1:])
     for s, pp, steps, tag in ((small, p, args.steps, "small"), (big, pbig, args.steps // 4, "big")):
         for c in core_counts:
-            g = time_granflow(s, steps, c)
-            lm = time_lammps(s, pp, steps, c, f"{tag}_{c}")
+            # alternate the two so that a load spike on this shared machine hits both alike
+            g = lm = 0.0
+            for _ in range(args.repeats):
+                g = max(g, time_granflow(s, steps, c))
+                lm = max(lm, time_lammps(s, pp, steps, c, f"{tag}_{c}"))
             line = (f"DEM shear cell {s.n} disks, {c} cores: granflow {g / 1e6:.1f} M particle-steps/s, "
                     f"LAMMPS {lm / 1e6:.1f} M particle-steps/s, ratio {g / lm:.2f}")
             print(line, flush=True)
-            lines.append(f"- {line} ({stamp}; {steps} steps from the same developed state, "
-                         f"paper stiffness; `{command.strip()}`)")
+            how = "numba threads" if c > 1 else "serial kernel"
+            lines.append(f"- {line} ({stamp}; {steps} steps from the same developed state, paper "
+                         f"stiffness, best of {args.repeats}; granflow {how}, LAMMPS "
+                         f"{'mpirun -np ' + str(c) if c > 1 else 'lmp serial'}; `{command.strip()}`)")
     if not args.no_append:
         with RESULTS.open("a") as fh:
             fh.write("\n".join(lines) + "\n")

@@ -22,7 +22,7 @@ from granflow.dem import engine as E
 from granflow.dem.cases import MASS_CONVENTION, ShearCellParams
 from granflow.dem.system import DEMSystem
 
-__all__ = ["data_file", "input_script", "parse_dump", "DumpSnapshot"]
+__all__ = ["data_file", "input_script", "parse_dump", "DumpSnapshot", "dump_text"]
 
 
 def data_file(system: DEMSystem, params: ShearCellParams, title="granflow couette_dem") -> str:
@@ -142,3 +142,18 @@ def parse_dump(text: str):
         if need not in snaps[0].columns:
             raise ValueError(f"dump column {need!r} missing; dump with: id x y vx vy radius")
     return snaps
+
+
+def dump_text(system: DEMSystem, timestep: int, L: float, Ly: float) -> str:
+    """One snapshot of the system as a LAMMPS ``dump custom`` text (id x y vx vy radius omegaz),
+    in the layout the exported input writes, so granflow states and LAMMPS runs read alike."""
+    P = system.P
+    order = np.argsort(system.pid)
+    out = io.StringIO()
+    out.write(f"ITEM: TIMESTEP\n{int(timestep)}\nITEM: NUMBER OF ATOMS\n{system.n}\n")
+    out.write(f"ITEM: BOX BOUNDS pp ff pp\n0 {L!r}\n0 {Ly!r}\n-0.005 0.005\n")
+    out.write("ITEM: ATOMS id x y vx vy radius omegaz\n")
+    for k, i in enumerate(order):
+        out.write(f"{k + 1} {float(P[E.IX, i] % L)!r} {float(P[E.IY, i])!r} {float(P[E.IVX, i])!r} "
+                  f"{float(P[E.IVY, i])!r} {float(P[E.IR, i])!r} {float(P[E.IOM, i])!r}\n")
+    return out.getvalue()

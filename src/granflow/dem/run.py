@@ -264,11 +264,19 @@ def _run_attrs(case, model: ShearCellModel):
 
 
 def _make_model(case):
+    from granflow.dem.system import _check_threads
+    from granflow.errors import InputError
+
     r = case.run
-    return ShearCellModel(case.to_params(), settle_strain=r.settle_strain,
-                          average_strain=r.average_strain, n_bins=r.n_bins, n_blocks=r.n_blocks,
-                          samples_per_block=r.samples_per_block, series_strain=r.series_strain,
-                          batch_steps=case.numerics.batch_steps)
+    model = ShearCellModel(case.to_params(), settle_strain=r.settle_strain,
+                           average_strain=r.average_strain, n_bins=r.n_bins, n_blocks=r.n_blocks,
+                           samples_per_block=r.samples_per_block, series_strain=r.series_strain,
+                           batch_steps=case.numerics.batch_steps)
+    try:
+        model.system.threads = _check_threads(case.numerics.threads)
+    except ValueError as exc:
+        raise InputError(f"numerics.{exc}") from None
+    return model
 
 
 @register_runner("couette_dem", figure=figure, stem="couette_dem")

@@ -42,6 +42,7 @@ class DEMNumerics(Frozen):
     seed: int = Field(1, ge=0, description="seed of the initial lattice vacancies and velocities")
     v0_over_U: float = Field(0.1, ge=0.0, description="initial random velocity scale / U_w [-]")
     batch_steps: int = Field(2000, ge=1, description="steps per compiled call (between Python returns)")
+    threads: int = Field(1, ge=1, le=1024, description="numba threads: 1 serial kernel, more the threaded one")
 
 
 class DEMRun(Frozen):
