@@ -47,6 +47,15 @@ NACC = 7
 
 
 @njit(cache=True)
+def _cell_index(cx, cy, ncx, ncy):
+    """Cell number with the shorter side varying fastest, so that cells adjacent in either
+    direction are close in the sorted particle order (locality in long boxes)."""
+    if ncx <= ncy:
+        return cy * ncx + cx
+    return cx * ncy + cy
+
+
+@njit(cache=True)
 def _neighbour_cells(cx, cy, ncx, ncy, periodic_y, out):
     """Distinct cells of the 3x3 stencil around (cx, cy); returns how many were written."""
     n = 0
@@ -58,7 +67,7 @@ def _neighbour_cells(cx, cy, ncx, ncy, periodic_y, out):
             continue
         for ox in range(-1, 2):
             cx2 = (cx + ox) % ncx
-            c = cy2 * ncx + cx2
+            c = _cell_index(cx2, cy2, ncx, ncy)
             dup = False
             for q in range(n):
                 if out[q] == c:
@@ -118,7 +127,7 @@ def rebuild(P, pid, nb_start, nb_j, H, geom):
         cy = int(y[i] / wy)
         # particles pressed slightly into a wall still belong to the edge cell
         cy = min(max(cy, 0), ncy - 1)
-        c = cy * ncx + cx
+        c = _cell_index(cx, cy, ncx, ncy)
         cell[i] = c
         count[c + 1] += 1
     for c in range(ncell):
@@ -162,8 +171,12 @@ def rebuild(P, pid, nb_start, nb_j, H, geom):
             pos = np.empty(0, np.int64)
         for i in range(N):
             c = celln[i]
-            cx = c % ncx
-            cy = c // ncx
+            if ncx <= ncy:
+                cx = c % ncx
+                cy = c // ncx
+            else:
+                cx = c // ncy
+                cy = c % ncy
             ns = _neighbour_cells(cx, cy, ncx, ncy, periodic_y, stencil)
             xi = xn[i]
             yi = yn[i]
@@ -193,9 +206,13 @@ def rebuild(P, pid, nb_start, nb_j, H, geom):
                             pos[i] += 1
     # sort each row so the pair order (and so every float sum) depends only on the state
     for i in range(N):
-        a = new_start[i]
-        b = new_start[i + 1]
-        new_j[a:b] = np.sort(new_j[a:b])
+        for q in range(new_start[i] + 1, new_start[i + 1]):
+            v = new_j[q]
+            w = q - 1
+            while w >= new_start[i] and new_j[w] > v:
+                new_j[w + 1] = new_j[w]
+                w -= 1
+            new_j[w + 1] = v
     M = new_start[N]
     Hn = np.zeros((2, M), np.float64)
     for a in range(N):
