@@ -79,25 +79,27 @@ class ShearCellParams:
     seed: int = 1
 
     def __post_init__(self):
+        # (value, low, high, low inclusive): each message names the field, value and range
         checks = {
-            "d": (self.d, 0.0, math.inf), "rho_s": (self.rho_s, 0.0, math.inf),
-            "h_over_d": (self.h_over_d, 2.0, math.inf), "L_over_d": (self.L_over_d, 2.0, math.inf),
-            "nu": (self.nu, 0.0, 0.85), "U_w": (self.U_w, -math.inf, math.inf),
-            "k_n_over_m": (self.k_n_over_m, 0.0, math.inf), "k_t_over_m": (self.k_t_over_m, 0.0, math.inf),
-            "dt_over_tc": (self.dt_over_tc, 1.0, math.inf), "skin_over_d": (self.skin_over_d, 0.0, 1.0),
-            "v0_over_U": (self.v0_over_U, -1e-300, math.inf),
+            "d": (0.0, math.inf, False), "rho_s": (0.0, math.inf, False),
+            "h_over_d": (2.0, math.inf, False), "L_over_d": (2.0, math.inf, False),
+            "nu": (0.0, 0.85, False), "k_n_over_m": (0.0, math.inf, False),
+            "k_t_over_m": (0.0, math.inf, False), "dt_over_tc": (1.0, math.inf, False),
+            "skin_over_d": (0.0, 1.0, False), "v0_over_U": (0.0, math.inf, True),
+            "mu": (0.0, math.inf, True), "mu_w": (0.0, math.inf, True),
         }
-        for name, (v, lo, hi) in checks.items():
-            if not (lo < v < hi or (name == "U_w" and math.isfinite(v))):
-                raise ValueError(f"{name} = {v!r} outside the allowed range ({lo}, {hi})")
+        for name, (lo, hi, lo_in) in checks.items():
+            v = getattr(self, name)
+            ok = (lo <= v if lo_in else lo < v) and v < hi
+            if not ok:
+                raise ValueError(f"{name} = {v!r} outside the allowed range "
+                                 f"{'[' if lo_in else '('}{lo}, {hi})")
+        if not math.isfinite(self.U_w):
+            raise ValueError(f"U_w = {self.U_w!r} outside the allowed range (-inf, inf)")
         for name in ("e", "e_w"):
             v = getattr(self, name)
             if not (0.0 < v <= 1.0):
                 raise ValueError(f"{name} = {v!r} outside the allowed range (0, 1]")
-        for name in ("mu", "mu_w"):
-            v = getattr(self, name)
-            if not (0.0 <= v < math.inf):
-                raise ValueError(f"{name} = {v!r} outside the allowed range [0, inf)")
         if self.inertia not in INERTIA_FACTORS:
             raise ValueError(f"inertia = {self.inertia!r} not one of {sorted(INERTIA_FACTORS)}")
 
