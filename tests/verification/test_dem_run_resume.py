@@ -62,3 +62,25 @@ def test_dem_run_outputs(tmp_path):
     assert abs(float(ds["area_fraction"].mean()) - nu_mean) < 1e-4
     # u antisymmetric in sign at the two walls (walls move at -U_w, +U_w)
     assert ds["u"].values[0] < 0 < ds["u"].values[-1]
+
+
+def test_dem_nan_stops_the_run_with_last_good_state(tmp_path):
+    """A non-finite velocity stops the run (RunAborted) and the last good state is saved."""
+    import pytest
+
+    from granflow.dem import engine as E
+    from granflow.errors import RunAborted
+
+    case = small_case()
+    m = _make_model(case)
+    sim = Simulation(m, stop_iteration=m.total_steps, checkpoint_dir=tmp_path,
+                     checkpoint_schedule=IterationInterval(10**9))
+
+    def poison(sim):
+        if sim.model.iteration >= 900:
+            sim.model.system.P[E.IVX, 3] = np.nan
+
+    sim.add_callback(IterationInterval(1), poison)
+    with pytest.raises(RunAborted, match="non-finite"):
+        sim.run()
+    assert (tmp_path / "last_good.npz").exists()

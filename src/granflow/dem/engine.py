@@ -487,6 +487,11 @@ def run_steps(P, pid, nb_start, nb_j, H, geom, law, nsteps, acc):
     dtf = 0.5 * dt
     half_skin_sq = (0.5 * geom[G_SKIN]) ** 2
     ok = True
+    if nsteps <= 0:
+        return P, pid, nb_start, nb_j, H, ok
+    # the closing half kick of step n and the opening kick + drift of step n+1 share one pass
+    # over the particles (same operations in the same order as two passes: same bits)
+    closing = False
     for step in range(nsteps):
         x = P[IX]
         y = P[IY]
@@ -501,11 +506,17 @@ def run_steps(P, pid, nb_start, nb_j, H, geom, law, nsteps, acc):
         x0 = P[IX0]
         y0 = P[IY0]
         maxd = 0.0
+        bad = False
         for i in range(N):
             a = dtf / m[i]
+            b = dtf / inert[i]
+            if closing:
+                vx[i] += a * fx[i]
+                vy[i] += a * fy[i]
+                om[i] += b * tq[i]
             vx[i] += a * fx[i]
             vy[i] += a * fy[i]
-            om[i] += dtf * tq[i] / inert[i]
+            om[i] += b * tq[i]
             x[i] += dt * vx[i]
             y[i] += dt * vy[i]
             ddx = x[i] - x0[i]
@@ -513,13 +524,20 @@ def run_steps(P, pid, nb_start, nb_j, H, geom, law, nsteps, acc):
             d2 = ddx * ddx + ddy * ddy
             if d2 > maxd:
                 maxd = d2
-        if not (maxd <= 1e300):  # catches NaN and inf in one comparison
+            if not (d2 < 1e300):  # NaN fails every comparison; catch it and inf here
+                bad = True
+        if closing:
+            acc[A_STEPS] += 1.0
+        if bad:
             ok = False
+            closing = False
             break
         if maxd > half_skin_sq:
             P, pid, nb_start, nb_j, H = rebuild(P, pid, nb_start, nb_j, H, geom)
             acc[A_REBUILDS] += 1.0
         compute_forces(P, nb_start, nb_j, H, geom, law, True, acc)
+        closing = True
+    if closing:
         vx = P[IVX]
         vy = P[IVY]
         om = P[IOM]
@@ -530,9 +548,10 @@ def run_steps(P, pid, nb_start, nb_j, H, geom, law, nsteps, acc):
         inert = P[II]
         for i in range(N):
             a = dtf / m[i]
+            b = dtf / inert[i]
             vx[i] += a * fx[i]
             vy[i] += a * fy[i]
-            om[i] += dtf * tq[i] / inert[i]
+            om[i] += b * tq[i]
         acc[A_STEPS] += 1.0
     return P, pid, nb_start, nb_j, H, ok
 
