@@ -67,8 +67,6 @@ def _cmd_export(args) -> int:
 
 
 def _cmd_import(args) -> int:
-    import numpy as np
-
     from granflow import __version__
     from granflow.dem.cases import MASS_CONVENTION
     from granflow.dem.lammps import parse_dump
@@ -96,7 +94,8 @@ def _cmd_import(args) -> int:
     per_block = len(snaps) // args.blocks
     acc = ProfileAccumulator(xhi - xlo, yhi - ylo, args.n_bins, per_block)
     for s in snaps[: per_block * args.blocks]:
-        acc.sample(s["y"] - ylo, s["vx"], s["vy"], 0.5 * s["radius"] if "diameter" in s.columns else s["radius"])
+        radius = s["radius"] if "radius" in s.columns else 0.5 * s["diameter"]
+        acc.sample(s["y"] - ylo, s["vx"], s["vy"], radius)
     attrs = {"source": "LAMMPS dumps", "dumps": " ".join(args.dumps), "first_timestep": snaps[0].timestep,
              "last_timestep": snaps[per_block * args.blocks - 1].timestep, "U_w": args.U_w,
              "h": yhi - ylo, "L": xhi - xlo, "n_particles": int(len(snaps[0]["y"])),
@@ -105,5 +104,4 @@ def _cmd_import(args) -> int:
              "preset_note": "imported from LAMMPS dumps"}
     ds = profiles_dataset(acc.result(), args.U_w, yhi - ylo, None, attrs)
     print(write_dataset(ds, args.output))
-    _ = np
     return 0

@@ -138,9 +138,12 @@ def parse_dump(text: str):
         i += 9 + n
     if not snaps:
         raise ValueError("no snapshot found (not a LAMMPS text dump)")
-    for need in ("y", "vx", "vy", "radius"):
-        if need not in snaps[0].columns:
+    cols = snaps[0].columns
+    for need in ("y", "vx", "vy"):
+        if need not in cols:
             raise ValueError(f"dump column {need!r} missing; dump with: id x y vx vy radius")
+    if "radius" not in cols and "diameter" not in cols:
+        raise ValueError("dump column 'radius' (or 'diameter') missing; dump with: id x y vx vy radius")
     return snaps
 
 
