@@ -45,6 +45,11 @@ class CouetteCase(Frozen):
         if not self.geometry.eps_mean < eps_max:
             raise ValueError(
                 f"geometry.eps_mean = {self.geometry.eps_mean!r}: must be below frictional.eps_max = {eps_max!r}")
+        if self.frictional.model == "schaeffer" and not self.frictional.gdot0 > 0.0:
+            raise ValueError(
+                f"frictional.gdot0 = {self.frictional.gdot0!r}: the S-R-O Couette core is a plug where "
+                "mu_f = P_c sin(delta)/|du/dy| has no finite steady solution; give a regularisation > 0 "
+                "(e.g. 1e-3 1/s, far below the shear rates of the flow)")
         if self.wall.no_slip:
             raise ValueError("wall.no_slip = true: the Couette cell needs Johnson-Jackson walls (no_slip = false)")
         return self

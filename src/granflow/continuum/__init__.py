@@ -1,0 +1,1 @@
+"""Finite-volume continuum solvers over the closures: 1D Couette cell, 2D bin discharge."""

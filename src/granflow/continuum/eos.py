@@ -1,0 +1,70 @@
+"""Solids fraction from the normal stress: invert P = p_s(eps, Theta) + p_f(eps) cell by cell.
+
+Used by the steady 1D solver (NUMERICS.md section 4): with eps eliminated, the stiff packing
+law never enters a Newton iteration directly.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from granflow.closures import get
+
+
+class NormalStress:
+    """P_tot(eps, Theta) = p_s + p_f at div v = 0, and its inverse in eps.
+
+    Parameters
+    ----------
+    kinetic_params : LunParams
+    frictional : name of the registered frictional closure
+    frictional_params : its parameter dataclass
+    """
+
+    def __init__(self, kinetic_params, frictional: str, frictional_params):
+        self.kin = get("kinetic", "lun")
+        self.kp = kinetic_params
+        self.fr = get("frictional", frictional)
+        self.fp = frictional_params
+        # eq 19 as printed is singular at eps_max (P_c -> inf from below, ~0 just above), so
+        # its monotone branch ends there; every other law here rises without bound up to 1
+        singular = frictional == "srivastava_sundaresan" and getattr(frictional_params, "pc_form", "") == "paper"
+        self.eps_hi = frictional_params.eps_max if singular else 1.0
+
+    def total(self, eps, theta):
+        """(P_tot, dP_tot/deps, dP_tot/dtheta) at div v = 0."""
+        k = self.kin(eps, theta, self.kp)
+        f = self.fr(eps, theta, 0.0, 0.0, self.fp)
+        return k.p_s + f.p_f, k.dp_s_deps + f.dp_f_deps, k.dp_s_dtheta
+
+    def invert(self, p, theta, guess=None, tol=1e-15, max_iter=200):
+        """eps with P_tot(eps, theta) = p, elementwise; safeguarded Newton on ln P_tot.
+
+        ln P_tot rises monotonically on (0, eps_hi), so a bracket [lo, hi] is kept; a Newton
+        step that leaves it, or that follows a step which failed to halve |f|, is replaced by
+        bisection (Newton alone crawls where ln P_c = 10 ln(eps - eps_max) meets p_s).
+        """
+        theta = np.asarray(theta, dtype=float)
+        p = np.broadcast_to(np.asarray(p, dtype=float), theta.shape)
+        lo = np.zeros(theta.shape)
+        hi = np.full(theta.shape, self.eps_hi)
+        eps = np.full(theta.shape, 0.5 * self.eps_hi) if guess is None else np.clip(guess, 1e-12, self.eps_hi * (1 - 1e-12))
+        eps = np.where((eps > lo) & (eps < hi), eps, 0.5 * (lo + hi))
+        log_p = np.log(p)
+        f_prev = np.full(theta.shape, np.inf)
+        for _ in range(max_iter):
+            ptot, dp, _ = self.total(eps, theta)
+            f = np.log(ptot) - log_p
+            lo = np.where(f <= 0.0, eps, lo)
+            hi = np.where(f >= 0.0, eps, hi)
+            new = eps - f * ptot / dp
+            slow = np.abs(f) > 0.5 * f_prev
+            f_prev = np.abs(f)
+            outside = ~((new > lo) & (new < hi)) | ~np.isfinite(new) | slow
+            new = np.where(outside, 0.5 * (lo + hi), new)
+            done = np.abs(new - eps) <= tol * np.maximum(eps, 1e-300)
+            eps = new
+            if np.all(done | (hi - lo <= 4e-16 * hi)):
+                break
+        else:
+            raise RuntimeError("eps inversion did not converge")
+        return eps

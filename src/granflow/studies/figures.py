@@ -1,0 +1,47 @@
+"""Figures shared by runs and studies; every file is written atomically."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+from granflow.io.atomic import atomic_path  # noqa: E402
+
+LABELS = {"schaeffer": "S-R-O", "srivastava_sundaresan": "S-S"}
+
+
+def save_figure(fig, path) -> Path:
+    """Save ``fig`` as PNG at ``path`` via a temporary file; close it."""
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png", dpi=120)
+    plt.close(fig)
+    return path
+
+
+def couette_profiles_figure(datasets: dict, path) -> Path:
+    """eps, u/U_w and Theta/U_w^2 against y/h for each continuum Dataset in ``datasets``."""
+    import json
+
+    fig, axes = plt.subplots(1, 3, figsize=(13, 4.2), sharey=True)
+    for name, ds in datasets.items():
+        case = json.loads(ds.attrs["case"]) if "case" in ds.attrs else {}
+        u_w = case.get("geometry", {}).get("u_w", float(abs(ds["u"]).max()))
+        y = ds["y_over_h"].values
+        label = LABELS.get(name, name)
+        axes[0].plot(ds["eps"].values, y, label=label)
+        axes[1].plot(ds["u"].values / u_w, y, label=label)
+        axes[2].semilogx(ds["theta"].values / u_w**2, y, label=label)
+    axes[0].set_xlabel("solids fraction eps")
+    axes[1].set_xlabel("u / U_w")
+    axes[2].set_xlabel("Theta / U_w^2")
+    axes[0].set_ylabel("y / h")
+    for ax in axes:
+        ax.grid(alpha=0.3)
+    axes[0].legend()
+    fig.suptitle("Couette cell, continuum steady state")
+    fig.tight_layout()
+    return save_figure(fig, path)
