@@ -111,17 +111,18 @@ def split(problem: CouetteProblem, x: np.ndarray):
     return x[:m], x[m:2 * m], x[2 * m]
 
 
-def evaluate(problem: CouetteProblem, x: np.ndarray, eps_guess=None) -> Evaluation:
+def evaluate(problem: CouetteProblem, x: np.ndarray, eps_guess=None, eps_known=None) -> Evaluation:
     """Residuals R(x) of the discrete steady equations (so that M dx/dt = R in pseudo time).
 
     Rows: x-momentum at each node [N/m^2 per unit area], energy at each node [W/m^2], and the
-    mass constraint [m].
+    mass constraint [m]. ``eps_known`` skips the inversion when Theta and P are those it was
+    computed for (a velocity-only perturbation).
     """
     pb = problem
     u, ln_theta, ln_p = split(pb, x)
     theta = np.exp(ln_theta)
     p = math.exp(ln_p)
-    eps = pb.eos.invert(p, theta, eps_guess)
+    eps = pb.eos.invert(p, theta, eps_guess) if eps_known is None else eps_known
 
     # faces j+1/2: state = mean of the two nodes; shear rate from the two nodal velocities
     eps_f = 0.5 * (eps[1:] + eps[:-1])
@@ -202,7 +203,7 @@ def jacobian(problem: CouetteProblem, x: np.ndarray, base: Evaluation) -> sp.csc
             sel = nodes[colour::3]
             xp = x.copy()
             xp[block * m + sel] += h
-            ev = evaluate(pb, xp, base.eps)
+            ev = evaluate(pb, xp, base.eps, eps_known=base.eps if block == 0 else None)
             d = (ev.residual - base.residual) / h
             for off in (-1, 0, 1):
                 rj = sel + off
@@ -384,22 +385,34 @@ def solve_newton(problem: CouetteProblem, rtol: float = 1e-10, max_iter: int = 2
 
     eps_now = min(0.3, target_eps)
     g0_now = 100.0 if sro else None
+    # intermediate stages only need to land in the next stage's basin
+    loose = max(rtol, 1e-6)
+
+    def stage_tol(eps_mean, g0):
+        return rtol if eps_mean >= target_eps and (not sro or g0 <= target_g0) else loose
+
     pb = stage_problem(eps_now, g0_now)
     # the dilute start: a short pseudo-time relaxation from a uniform state gets into
-    # Newton's basin (plain Newton from a uniform guess stalls: NUMERICS.md section 4)
+    # Newton's basin (plain Newton from a uniform guess stalls: NUMERICS.md section 4); if
+    # Newton still fails, relax further and try again
     march = CouetteMarch(pb)
-    while march.res > 1e-3 and march.iteration < 200:
-        march.step()
+    march_tol = 3e-2
+    while True:
+        while march.res > march_tol and march.iteration < 400:
+            march.step()
+        x, ev, ok = newton(pb, march.x, stage_tol(eps_now, g0_now), 60, stats)
+        if ok or march.iteration >= 400:
+            break
+        march_tol *= 0.1
     stats.iterations += march.iteration
     stats.residual_evaluations += march.evaluations
-    x, ev, ok = newton(pb, march.x, rtol, 100, stats)
     if not ok:
         raise RuntimeError(f"Couette Newton: dilute start did not converge (residual {residual_norm(pb, ev):.2e})")
 
     d_eps = 0.1
     while eps_now < target_eps:
         trial = min(target_eps, eps_now + d_eps)
-        x_try, ev_try, ok = newton(stage_problem(trial, g0_now), x, rtol, 40, stats, ev.eps)
+        x_try, ev_try, ok = newton(stage_problem(trial, g0_now), x, stage_tol(trial, g0_now), 40, stats, ev.eps)
         if ok:
             eps_now, x, ev = trial, x_try, ev_try
             d_eps = min(2 * d_eps, 0.2)
@@ -411,7 +424,8 @@ def solve_newton(problem: CouetteProblem, rtol: float = 1e-10, max_iter: int = 2
         factor = 10.0
         while g0_now > target_g0:
             trial = max(target_g0, g0_now / factor)
-            x_try, ev_try, ok = newton(stage_problem(target_eps, trial), x, rtol, 40, stats, ev.eps)
+            x_try, ev_try, ok = newton(stage_problem(target_eps, trial), x, stage_tol(target_eps, trial), 40,
+                                       stats, ev.eps)
             if ok:
                 g0_now, x, ev = trial, x_try, ev_try
                 factor = min(factor * 2, 100.0)

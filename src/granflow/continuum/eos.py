@@ -36,35 +36,39 @@ class NormalStress:
         f = self.fr(eps, theta, 0.0, 0.0, self.fp)
         return k.p_s + f.p_f, k.dp_s_deps + f.dp_f_deps, k.dp_s_dtheta
 
-    def invert(self, p, theta, guess=None, tol=1e-15, max_iter=200):
-        """eps with P_tot(eps, theta) = p, elementwise; safeguarded Newton on ln P_tot.
+    def invert(self, p, theta, guess=None, ftol=1e-14, max_iter=200):
+        """eps with P_tot(eps, theta) = p, elementwise, to |ln P_tot - ln p| <= ftol.
 
         ln P_tot rises monotonically on (0, eps_hi), so a bracket [lo, hi] is kept; a Newton
-        step that leaves it, or that follows a step which failed to halve |f|, is replaced by
-        bisection (Newton alone crawls where ln P_c = 10 ln(eps - eps_max) meets p_s).
+        step on ln P_tot that leaves it, or that follows a step which failed to halve |f|, is
+        replaced by bisection (Newton alone crawls where ln P_c = 10 ln(eps - eps_max) meets
+        p_s). A good ``guess`` (the previous iterate) converges in one or two steps.
         """
         theta = np.asarray(theta, dtype=float)
         p = np.broadcast_to(np.asarray(p, dtype=float), theta.shape)
         lo = np.zeros(theta.shape)
         hi = np.full(theta.shape, self.eps_hi)
-        eps = np.full(theta.shape, 0.5 * self.eps_hi) if guess is None else np.clip(guess, 1e-12, self.eps_hi * (1 - 1e-12))
-        eps = np.where((eps > lo) & (eps < hi), eps, 0.5 * (lo + hi))
+        if guess is None:
+            eps = np.full(theta.shape, 0.5 * self.eps_hi)
+        else:
+            eps = np.where((guess > 0.0) & (guess < self.eps_hi), guess, 0.5 * self.eps_hi)
         log_p = np.log(p)
         f_prev = np.full(theta.shape, np.inf)
         for _ in range(max_iter):
             ptot, dp, _ = self.total(eps, theta)
             f = np.log(ptot) - log_p
+            step = f * ptot / dp
+            # where ln P_tot is steep (d ln P_c/d eps = 10/(eps - eps_max)) no double can bring
+            # f to ftol: stop once the Newton step is below the spacing of doubles near eps
+            converged = (np.abs(f) <= ftol) | (np.abs(step) <= 4e-16 * eps) | (hi - lo <= 4e-16 * hi)
+            if np.all(converged):
+                return eps
             lo = np.where(f <= 0.0, eps, lo)
             hi = np.where(f >= 0.0, eps, hi)
-            new = eps - f * ptot / dp
+            new = eps - step
             slow = np.abs(f) > 0.5 * f_prev
             f_prev = np.abs(f)
             outside = ~((new > lo) & (new < hi)) | ~np.isfinite(new) | slow
             new = np.where(outside, 0.5 * (lo + hi), new)
-            done = np.abs(new - eps) <= tol * np.maximum(eps, 1e-300)
-            eps = new
-            if np.all(done | (hi - lo <= 4e-16 * hi)):
-                break
-        else:
-            raise RuntimeError("eps inversion did not converge")
-        return eps
+            eps = np.where(converged, eps, new)
+        raise RuntimeError("eps inversion did not converge")
