@@ -1,6 +1,6 @@
 """The DEM shear cell (quick preset) against the trends the paper reports for its DEM (fig 4):
 lower area fraction at the walls than in the centre, granular temperature highest at the walls,
-a velocity rising monotonically from the -U_w wall to the +U_w wall. Slow (minutes): run with ``-m slow``.
+a velocity profile rising across the gap and antisymmetric about the mid-plane. Slow (minutes): run with ``-m slow``.
 Not a fit: nothing here is tuned, and the quick preset's stiffness (1e3 instead of 8e4) makes
 Theta some 10-20 % higher than the paper's (DESIGN.md section 3)."""
 import numpy as np
@@ -26,10 +26,11 @@ def test_dem_shear_cell_quick_trends():
     assert nu[0] < nu[centre].mean() - 0.1 and nu[-1] < nu[centre].mean() - 0.1
     # Theta highest next to the walls
     assert th[0] > 3 * th[centre].mean() and th[-1] > 3 * th[centre].mean()
-    # u rises across the gap. Not asserted: u(y) = -u(h - y). The equations are symmetric under
-    # a half turn (test_dem_symmetry), but a 750-strain run of the quick preset sat in a state
-    # with the bottom wall layer more dilute and slipping more than the top one (u/U_w = -0.54
-    # vs +0.39 in the wall bins, 40 bins), so the time average of one run need not be symmetric
+    # u antisymmetric, u(y) = -u(h - y) (the case is symmetric under a half turn, see
+    # test_dem_symmetry), within 4 block standard errors plus 2 % of U_w: the bed as a whole may
+    # drift a little (a 750-strain quick run had a mean of -0.01 U_w)
+    tol = 4 * np.hypot(se_u, se_u[::-1]) + 0.02 * 10.0
+    assert np.all(np.abs(u + u[::-1]) < tol)
     assert np.all(np.diff(u) > 0)
     assert u[0] < 0 < u[-1]
     assert np.all(se_u < 0.05 * 10.0)
