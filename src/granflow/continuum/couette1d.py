@@ -188,14 +188,15 @@ def jacobian(problem: CouetteProblem, x: np.ndarray, base: Evaluation) -> sp.csc
     Node j's rows depend on u and Theta at j-1, j, j+1 and on ln P; perturbing every third
     node at once recovers three columns per residual evaluation. The velocity step is tiny
     and absolute (plug regions have du ~ 1e-7 m/s per cell, NUMERICS.md section 4); ln Theta
-    and ln P steps are relative by construction. The mass row is exact: it depends on node
+    and ln P steps are relative by construction (1e-11 U_w still changes a plug face stress
+    by some 1e-2 Pa against a round-off of 1e-13 Pa). The mass row is exact: it depends on node
     j only through eps_j.
     """
     pb = problem
     m = pb.n_cells + 1
     n = pb.n_unknowns
     rows, cols, vals = [], [], []
-    h_u = 1e-9 * max(pb.u_w, 1.0)
+    h_u = 1e-11 * max(pb.u_w, 1.0)
     h_log = 1e-7
     nodes = np.arange(m)
     for block, h in ((0, h_u), (1, h_log)):
