@@ -133,8 +133,12 @@ class Simulation:
             return None
         from granflow.io.checkpoint import save_checkpoint
 
-        return save_checkpoint(Path(self.checkpoint_dir) / name, state if state is not None else self.model.state(),
-                               {**self.meta, "time": float(self.model.time), "iteration": int(self.model.iteration)})
+        if state is None:
+            state = self.model.state()
+            when = {"time": float(self.model.time), "iteration": int(self.model.iteration)}
+        else:  # an earlier state (the last good one): say when it was, not when it was saved
+            when = {k: (float(state[k]) if k == "time" else int(state[k])) for k in ("time", "iteration") if k in state}
+        return save_checkpoint(Path(self.checkpoint_dir) / name, state, {**self.meta, **when})
 
     def resume(self) -> bool:
         """Load the checkpoint from ``checkpoint_dir`` if there is one; True if loaded.
