@@ -106,7 +106,10 @@ def time_lammps(s: DEMSystem, p: ShearCellParams, steps: int, ranks: int, tag: s
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--steps", type=int, default=100000, help="steps timed on the small cell")
-    ap.add_argument("--develop-strain", type=float, default=30.0)
+    ap.add_argument("--develop-strain", type=float, default=250.0,
+                    help="strain units of development (DESIGN.md: about 250 to settle)")
+    ap.add_argument("--multi-steps-fraction", type=float, default=0.1,
+                    help="fraction of --steps timed on all cores (threads can be slow on a busy machine)")
     ap.add_argument("--repeats", type=int, default=3,
                     help="alternate granflow and LAMMPS this many times; keep each one's best")
     ap.add_argument("--no-append", action="store_true", help="print only, do not append to RESULTS.md")
@@ -123,16 +126,17 @@ def main(argv=None):
     command = "python benchmarks/dem_vs_lammps.py " + " ".join(argv if argv is not None else sys.argv[1:])
     for s, pp, steps, tag in ((small, p, args.steps, "small"), (big, pbig, args.steps // 4, "big")):
         for c in core_counts:
+            n_steps = steps if c == 1 else max(100, int(steps * args.multi_steps_fraction))
             # alternate the two so that a load spike on this shared machine hits both alike
             g = lm = 0.0
             for _ in range(args.repeats):
-                g = max(g, time_granflow(s, steps, c))
-                lm = max(lm, time_lammps(s, pp, steps, c, f"{tag}_{c}"))
+                g = max(g, time_granflow(s, n_steps, c))
+                lm = max(lm, time_lammps(s, pp, n_steps, c, f"{tag}_{c}"))
             line = (f"DEM shear cell {s.n} disks, {c} cores: granflow {g / 1e6:.1f} M particle-steps/s, "
                     f"LAMMPS {lm / 1e6:.1f} M particle-steps/s, ratio {g / lm:.2f}")
             print(line, flush=True)
             how = "numba threads" if c > 1 else "serial kernel"
-            lines.append(f"- {line} ({stamp}; {steps} steps from the same developed state, paper "
+            lines.append(f"- {line} ({stamp}; {n_steps} steps from the same developed state, paper "
                          f"stiffness, best of {args.repeats}; granflow {how}, LAMMPS "
                          f"{'mpirun -np ' + str(c) if c > 1 else 'lmp serial'}; `{command.strip()}`)")
     if not args.no_append:
