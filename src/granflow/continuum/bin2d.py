@@ -1,0 +1,750 @@
+"""2D bin discharge: solids in vacuum on a staggered (MAC) grid, paper eqs 1-21.
+
+Finite volumes with scalars (eps_s, Theta, pressures, viscosities) at cell centres and
+velocities on faces. Each time step is implicit Euler, solved by SIMPLE-type outer iterations
+as MFIX does for solids in vacuum (NUMERICS.md section 1):
+
+1. closures at cell centres from the current iterate (div v and S:S of the *current*
+   velocities, so eq 20 is implicit in div v once the iterations converge, NUMERICS.md 2.2);
+2. solids momentum (both components, gravity) with implicit viscous and convective terms,
+   the pressure P_s + P_f and the cross-derivative viscous terms from the iterate;
+3. a solids-fraction correction eps' with P' = K_cp eps', K_cp = dP_f/d eps (MFIX's SOLVE_EPP):
+   a diffusion-like term div(eps_up e grad(K_cp eps')) carries the stiff frictional pressure,
+   which removes the acoustic time-step limit;
+4. velocities corrected with the same face coefficients, then eps from an implicit upwind
+   transport with the corrected face velocities: every face flux leaves one cell and enters its
+   neighbour, so mass changes only through the boundary faces, to round-off;
+5. granular energy (eq 3): production by the kinetic stress only, dissipation linearised
+   implicitly, Johnson-Jackson wall fluxes (eq 16).
+
+The step is rejected and retried with half the time step when the iterations do not converge.
+
+Geometry (DESIGN.md section 3): the bin 0 <= x <= width, 0 <= y <= height, side walls and a
+bottom plate at y = 0 with Johnson-Jackson conditions (eq 15, or no-slip), a centred orifice,
+an open top, and a free-fall chamber of depth ``extension`` below the plate whose bottom is an
+outflow boundary (zero normal stress, no re-entry). The empty region is the dilute limit: faces
+whose solids fraction is below ``eps_dilute`` carry no momentum, cells keep their (tiny) mass.
+"""
+from __future__ import annotations
+
+import time as _time
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from granflow import closures
+from granflow.api import register_runner
+
+#: Weak floor under face viscosities in harmonic means, so an empty cell gives ~0, not 0/0.
+MU_FLOOR = 1e-12  # [Pa s]
+
+
+# --------------------------------------------------------------------------- grid
+@dataclass(frozen=True)
+class BinGrid:
+    """Uniform MAC grid. Cells (j, i): x_c = (i + 1/2) dx, y_c = y0 + (j + 1/2) dy.
+
+    u[j, i] sits at x = i dx (shape (ny, nx+1)); v[j, i] at y = y0 + j dy (shape (ny+1, nx)).
+    The plate is the v-face row ``j_plate`` (y = 0); ``orifice[i]`` is True for its open faces.
+    """
+
+    nx: int
+    ny: int
+    dx: float
+    dy: float
+    y0: float
+    j_plate: int
+    orifice: np.ndarray  # (nx,) bool
+
+    @classmethod
+    def from_case(cls, case) -> "BinGrid":
+        g, n = case.geometry, case.numerics
+        nx = int(round(g.width / n.dx))
+        n_ext = int(round(g.extension / n.dy))
+        ny = n_ext + int(round(g.height / n.dy))
+        n_o = int(round(g.orifice / n.dx))
+        # centred; if nx - n_o is odd the orifice sits dx/2 off centre (its width stays exact)
+        i0 = (nx - n_o) // 2
+        orifice = np.zeros(nx, dtype=bool)
+        orifice[i0:i0 + n_o] = True
+        return cls(nx, ny, n.dx, n.dy, -n_ext * n.dy, n_ext, orifice)
+
+    @property
+    def xc(self):
+        return (np.arange(self.nx) + 0.5) * self.dx
+
+    @property
+    def yc(self):
+        return self.y0 + (np.arange(self.ny) + 0.5) * self.dy
+
+    @property
+    def orifice_offset(self) -> float:
+        """Distance of the orifice centre from the bin centre [m] (0 or dx/2)."""
+        idx = np.flatnonzero(self.orifice)
+        if idx.size == 0:
+            return 0.0
+        return abs(0.5 * (idx[0] + idx[-1] + 1) * self.dx - 0.5 * self.nx * self.dx)
+
+
+def five_point(a_p, a_w, a_e, a_s, a_n):
+    """CSC matrix of a_P x_P - a_W x_W - a_E x_E - a_S x_S - a_N x_N on an (nr, nc) grid.
+
+    Neighbour coefficients that point out of the grid must be zero (they are dropped and the
+    east/west ones would otherwise wrap to the next row).
+    """
+    nc = a_p.shape[1]
+    return sp.diags(
+        [a_p.ravel(), -a_e.ravel()[:-1], -a_w.ravel()[1:], -a_n.ravel()[:-nc], -a_s.ravel()[nc:]],
+        [0, 1, -1, nc, -nc], format="csc")
+
+
+def _solve(a, b):
+    return spla.spsolve(a, b.ravel()).reshape(b.shape)
+
+
+def _harmonic(*vals):
+    inv = sum(1.0 / np.maximum(v, MU_FLOOR) for v in vals)
+    return len(vals) / inv
+
+
+def _upwind(a_minus, a_plus, vel):
+    """Upwind value on faces: a_minus where vel > 0 (flow from the minus side), else a_plus."""
+    return np.where(vel > 0.0, a_minus, a_plus)
+
+
+# --------------------------------------------------------------------------- the model
+class BinModel:
+    """The bin discharge as a model for ``granflow.simulation.Simulation``.
+
+    Parameters
+    ----------
+    case : granflow.io.case_bin.BinCase
+
+    Attributes
+    ----------
+    eps, theta : (ny, nx) solids fraction [-] and granular temperature [m^2/s^2]
+    u, v : (ny, nx+1) and (ny+1, nx) face velocities [m/s]
+    time [s], iteration, dt [s]
+    mass_orifice, mass_bottom, mass_top : cumulative solids mass through the orifice plane,
+        the outflow boundary and the open top, per unit depth [kg/m]
+    """
+
+    def __init__(self, case):
+        self.case = case
+        self.grid = grid = BinGrid.from_case(case)
+        p = case.particles
+        self.rho_s = p.rho_s
+        self.g = case.geometry.g
+        self.kin_params = case.kinetic.to_params(p)
+        self.kinetic = closures.get("kinetic", case.kinetic.model)
+        self.fr_params = case.frictional.to_params(p)
+        self.frictional = closures.get("frictional", case.frictional.model)
+        self.eps_max = case.frictional.eps_max
+        self.wall_params = case.wall.to_params(p, self.eps_max, case.kinetic.radial)
+        self.wall = closures.get("wall", case.wall.model)
+        self.no_slip = case.wall.no_slip
+        self.num = case.numerics
+        self.eta = self.kin_params.eta
+        self.srO = case.frictional.model == "schaeffer"
+
+        ny, nx = grid.ny, grid.nx
+        yc = grid.yc
+        self.eps = np.zeros((ny, nx))
+        self.eps[(yc > 0.0) & (yc < case.geometry.fill_height), :] = case.geometry.fill_eps
+        self.theta = np.full((ny, nx), self.num.theta_initial)
+        self.u = np.zeros((ny, nx + 1))
+        self.v = np.zeros((ny + 1, nx))
+        self.time = 0.0
+        self.iteration = 0
+        self.dt = self.num.dt_initial
+        self.mass_orifice = 0.0
+        self.mass_bottom = 0.0
+        self.mass_top = 0.0
+        self.last_outer = 0
+        self.rejections = 0
+        self.eps_reached = float(self.eps.max())
+        self.cap_cell_seconds = 0.0   # sum over steps of (cells with mu_f capped) * dt
+        self.cap_time = 0.0           # simulated time with any cell capped
+        self.w_now = 0.0              # orifice mass flux of the last step [kg/(s m)]
+        self.v_scale = float(np.sqrt(max(self.g, 1e-3) * grid.dy))
+        self._masks()
+
+    # ----------------------------------------------------------------- fixed masks
+    def _masks(self):
+        gr = self.grid
+        ny, nx = gr.ny, gr.nx
+        jp = gr.j_plate
+        # below the plate only the columns of the orifice are open: a free-fall channel with
+        # frictionless walls; the cells beside it are solid (never hold solids)
+        self.blocked = np.zeros((ny, nx), dtype=bool)
+        self.blocked[:jp, ~gr.orifice] = True
+        # v-faces that are walls: the plate outside the orifice, and faces of solid cells
+        self.v_wall = np.zeros((ny + 1, nx), dtype=bool)
+        self.v_wall[jp, ~gr.orifice] = True
+        self.v_wall[:jp, ~gr.orifice] = True
+        self.u_wall = np.zeros((ny, nx + 1), dtype=bool)
+        self.u_wall[:, 0] = self.u_wall[:, -1] = True
+        self.u_wall[:, 1:-1] |= self.blocked[:, 1:] | self.blocked[:, :-1]
+        # corners (ny+1, nx+1) lying on the plate: wall if either neighbouring v-face is wall
+        cw = np.zeros((ny + 1, nx + 1), dtype=bool)
+        pw = self.v_wall[jp]
+        cw[jp, 1:] |= pw
+        cw[jp, :-1] |= pw
+        self.corner_plate = cw
+        # rows of cells inside the bin (above the plate): Johnson-Jackson side walls there
+        self.bin_rows = np.arange(ny) >= jp
+        self.bin_vrows = np.arange(ny + 1) > jp    # v-faces strictly above the plate
+
+    # ----------------------------------------------------------------- closures
+    def _strain(self, u, v):
+        gr = self.grid
+        dudx = (u[:, 1:] - u[:, :-1]) / gr.dx
+        dvdy = (v[1:, :] - v[:-1, :]) / gr.dy
+        # shear rate at interior corners; boundary corners copy the nearest interior one
+        gxy = np.zeros((gr.ny + 1, gr.nx + 1))
+        gxy[1:-1, 1:-1] = (u[1:, 1:-1] - u[:-1, 1:-1]) / gr.dy + (v[1:-1, 1:] - v[1:-1, :-1]) / gr.dx
+        if gr.ny > 1:
+            gxy[0, :], gxy[-1, :] = gxy[1, :], gxy[-2, :]
+        if gr.nx > 1:
+            gxy[:, 0], gxy[:, -1] = gxy[:, 1], gxy[:, -2]
+        gxy_c = 0.25 * (gxy[:-1, :-1] + gxy[1:, :-1] + gxy[:-1, 1:] + gxy[1:, 1:])
+        div = dudx + dvdy
+        # S:S = D:D - (tr D)^2/3 with D_xy = gxy/2 (DESIGN.md section 2, 1/3 also in 2D)
+        ss = np.maximum(dudx**2 + dvdy**2 + 0.5 * gxy_c**2 - div**2 / 3.0, 0.0)
+        return dudx, dvdy, div, ss
+
+    def _properties(self, eps, theta, u, v):
+        eps_c = np.minimum(eps, self.num.eps_cap)
+        dudx, dvdy, div, ss = self._strain(u, v)
+        kin = self.kinetic(eps_c, theta, self.kin_params)
+        fr = self.frictional(eps_c, theta, div, ss, self.fr_params)
+        k_cp = np.asarray(fr.dp_f_deps)
+        if np.any(k_cp < 0.0):  # an anti-diffusive eps' equation is the flutter of NUMERICS.md 2.1
+            raise FloatingPointError("dP_f/deps < 0: the frictional closure is not monotone here")
+        mu_f = np.asarray(fr.mu_f)
+        # solid cells beside the channel carry no stress: with the harmonic corner mean this
+        # makes the channel walls frictionless
+        mu = np.where(self.blocked, 0.0, kin.mu_s + mu_f)
+        lam = self.eta * kin.mu_b - 2.0 / 3.0 * mu
+        p = kin.p_s + fr.p_f
+        # S-S: P_f depends on div v (eq 20). Taken at the iterate alone, the outer iterations
+        # flip between dilation (P_f = 0) and compaction (P_f = P_c) at a free surface. As
+        # NUMERICS.md 2.2 suggests, the linearisation P_f ~ P_f* - lambda_f (div v - div v*)
+        # enters the momentum matrix as an implicit frictional bulk viscosity; the lagged
+        # part lambda_f div v* goes with the pressure, so at convergence both cancel and the
+        # stress is eq 20's exactly. lambda_f = P_c (n-1)/(n sqrt2 sin(delta) zeta) is the
+        # slope of eq 20 at div v = 0 (NUMERICS.md section 2).
+        lam_f = self._frictional_bulk(eps_c, theta, div, ss, np.asarray(fr.p_c))
+        lam = np.where(self.blocked, 0.0, lam)
+        return dict(kin=kin, p=p, p_mom=p + lam_f * div, p_f=np.asarray(fr.p_f), k_cp=k_cp, mu=mu,
+                    lam=lam + lam_f, mu_s=kin.mu_s, mu_normal=2.0 * mu + lam + lam_f,
+                    capped=np.asarray(fr.capped), dudx=dudx, dvdy=dvdy, div=div, ss=ss)
+
+    def _frictional_bulk(self, eps, theta, div, ss, p_c):
+        if self.srO:
+            return np.zeros_like(eps)
+        fp = self.fr_params
+        zeta = np.maximum(np.sqrt(ss + theta / fp.d_p**2), 1e-30)
+        n = np.where(div < 0.0, fp.n_compaction, fp.n_dilation)
+        return p_c * (n - 1.0) / (n * np.sqrt(2.0) * np.sin(fp.delta) * zeta)
+
+    def _corner_mu(self, mu):
+        gr = self.grid
+        mc = np.zeros((gr.ny + 1, gr.nx + 1))
+        a, b, c, d = mu[:-1, :-1], mu[1:, :-1], mu[:-1, 1:], mu[1:, 1:]
+        if self.num.corner_mean == "harmonic":
+            mc[1:-1, 1:-1] = _harmonic(a, b, c, d)
+        else:
+            mc[1:-1, 1:-1] = 0.25 * (a + b + c + d)
+        return mc
+
+    def _wall_coeff(self, eps, theta, slip, p_f):
+        """Implicit coefficient of the wall traction, tau_w = coeff * u_slip (eq 15) [Pa s/m]."""
+        if self.no_slip:
+            return None
+        w = self.wall(eps, theta, slip, p_f, self.wall_params)
+        tan_w = np.tan(self.wall_params.delta_w)
+        return w.slip_coefficient + p_f * tan_w / np.maximum(np.abs(slip), self.num.slip_reg)
+
+    # ----------------------------------------------------------------- momentum
+    def _solve_u(self, pr, eps, theta, u, v, u_old, dt):
+        gr, rho = self.grid, self.rho_s
+        ny, nx = gr.ny, gr.nx
+        dx, dy = gr.dx, gr.dy
+        vol = dx * dy
+        eps_f = np.zeros((ny, nx + 1))
+        eps_f[:, 1:-1] = 0.5 * (eps[:, 1:] + eps[:, :-1])
+        # which faces carry momentum is decided once per step (from the old level), so the set
+        # does not switch between outer iterations
+        em = self._eps_mask
+        active = np.zeros((ny, nx + 1), dtype=bool)
+        active[:, 1:-1] = 0.5 * (em[:, 1:] + em[:, :-1]) >= self.num.eps_dilute
+        active &= ~self.u_wall
+        active[:, 0] = active[:, -1] = False
+        mass = rho * eps_f * vol / dt
+        a_p = mass.copy()
+        zero = np.zeros((ny, nx + 1))
+        a_w, a_e, a_s, a_n = zero.copy(), zero.copy(), zero.copy(), zero.copy()
+        b = mass * u_old
+        # normal viscous stress at cell centres: (2 mu + lambda) du/dx implicit, lambda dv/dy lagged
+        mn = pr["mu_normal"]
+        a_e[:, 1:-1] = mn[:, 1:] * dy / dx
+        a_w[:, 1:-1] = mn[:, :-1] * dy / dx
+        lam_dvdy = pr["lam"] * pr["dvdy"]
+        b[:, 1:-1] += (lam_dvdy[:, 1:] - lam_dvdy[:, :-1]) * dy
+        # shear at corners: mu_c du/dy implicit, mu_c dv/dx lagged; free slip at the domain top
+        # and bottom, Johnson-Jackson (or no-slip) on the plate
+        mc = self._corner_mu(pr["mu"])
+        wallc = self.corner_plate
+        mc_eff = np.where(wallc, 0.0, mc)
+        a_n[:-1, :] = mc_eff[1:-1, :] * dx / dy
+        a_s[1:, :] = mc_eff[1:-1, :] * dx / dy
+        dvdx = np.zeros((ny + 1, nx + 1))
+        dvdx[:, 1:-1] = (v[:, 1:] - v[:, :-1]) / dx
+        tau_c = np.where(wallc, 0.0, mc * dvdx)
+        tau_c[0, :] = tau_c[-1, :] = 0.0
+        b += (tau_c[1:, :] - tau_c[:-1, :]) * dx
+        # wall traction on the u-faces touching the plate (above it and under it)
+        jp = gr.j_plate
+        for j_cell, corner_row in ((jp, jp), (jp - 1, jp)):
+            if not 0 <= j_cell < ny:
+                continue
+            on = wallc[corner_row, :].copy()
+            on[0] = on[-1] = False
+            if not on.any():
+                continue
+            e_w = eps_f[j_cell]
+            th_w = np.zeros(nx + 1)
+            th_w[1:-1] = 0.5 * (theta[j_cell, 1:] + theta[j_cell, :-1])
+            pf_w = np.zeros(nx + 1)
+            pf_w[1:-1] = 0.5 * (pr["p_f"][j_cell, 1:] + pr["p_f"][j_cell, :-1])
+            if self.no_slip:
+                mu_w = np.zeros(nx + 1)
+                mu_w[1:-1] = 0.5 * (pr["mu"][j_cell, 1:] + pr["mu"][j_cell, :-1])
+                coeff = mu_w * 2.0 / dy
+            else:
+                coeff = self._wall_coeff(np.minimum(e_w, self.num.eps_cap), np.maximum(th_w, self.num.theta_floor),
+                                         u[j_cell], pf_w)
+            a_p[j_cell] += np.where(on & active[j_cell], coeff * dx, 0.0)
+        # pressure
+        p = pr["p_mom"]
+        b[:, 1:-1] -= (p[:, 1:] - p[:, :-1]) * dy
+        # convection, first-order upwind, implicit (non-conservative form)
+        v_at_u = np.zeros((ny, nx + 1))
+        v_at_u[:, 1:-1] = 0.25 * (v[:-1, 1:] + v[:-1, :-1] + v[1:, 1:] + v[1:, :-1])
+        cu = rho * eps_f * vol / dx
+        cv = rho * eps_f * vol / dy
+        a_w += cu * np.maximum(u, 0.0)
+        a_e += cu * np.maximum(-u, 0.0)
+        up_ok = np.ones((ny, nx + 1), dtype=bool)
+        dn_ok = up_ok.copy()
+        up_ok[0] = False     # no row below the first one
+        dn_ok[-1] = False
+        a_s += np.where(up_ok, cv * np.maximum(v_at_u, 0.0), 0.0)
+        a_n += np.where(dn_ok, cv * np.maximum(-v_at_u, 0.0), 0.0)
+        a_w[:, 0] = 0.0
+        a_e[:, -1] = 0.0
+        a_p += a_w + a_e + a_s + a_n
+        return self._finish(a_p, a_w, a_e, a_s, a_n, b, active, np.zeros_like(b), x_prev=u)
+
+    def _solve_v(self, pr, eps, theta, u, v, v_old, dt):
+        gr, rho = self.grid, self.rho_s
+        ny, nx = gr.ny, gr.nx
+        dx, dy = gr.dx, gr.dy
+        vol = dx * dy
+        eps_f = np.zeros((ny + 1, nx))
+        eps_f[1:-1] = 0.5 * (eps[1:] + eps[:-1])
+        eps_f[0], eps_f[-1] = eps[0], eps[-1]
+        em = self._eps_mask
+        active = np.zeros((ny + 1, nx), dtype=bool)
+        active[1:-1] = 0.5 * (em[1:] + em[:-1]) >= self.num.eps_dilute
+        active[self.v_wall] = False
+        active[0] = active[-1] = False       # boundary faces: set by the outflow rule below
+        mass = rho * eps_f * vol / dt
+        a_p = mass.copy()
+        zero = np.zeros((ny + 1, nx))
+        a_w, a_e, a_s, a_n = zero.copy(), zero.copy(), zero.copy(), zero.copy()
+        b = mass * v_old - rho * eps_f * self.g * vol
+        mn = pr["mu_normal"]
+        a_n[1:-1] = mn[1:] * dx / dy
+        a_s[1:-1] = mn[:-1] * dx / dy
+        lam_dudx = pr["lam"] * pr["dudx"]
+        b[1:-1] += (lam_dudx[1:] - lam_dudx[:-1]) * dx
+        # shear at corners: interior columns; side walls Johnson-Jackson inside the bin,
+        # free slip in the chamber below the plate
+        mc = self._corner_mu(pr["mu"])
+        a_e[:, :-1] = mc[:, 1:-1] * dy / dx
+        a_w[:, 1:] = mc[:, 1:-1] * dy / dx
+        dudy = np.zeros((ny + 1, nx + 1))
+        dudy[1:-1, :] = (u[1:, :] - u[:-1, :]) / dy
+        tau_c = mc * dudy
+        tau_c[:, 0] = tau_c[:, -1] = 0.0
+        b += (tau_c[:, 1:] - tau_c[:, :-1]) * dy
+        rows = self.bin_vrows.copy()
+        rows[-1] = False
+        for col in (0, nx - 1):
+            e_w = eps_f[:, col]
+            th_w = np.zeros(ny + 1)
+            th_w[1:-1] = 0.5 * (theta[1:, col] + theta[:-1, col])
+            th_w[0], th_w[-1] = theta[0, col], theta[-1, col]
+            pf_w = np.zeros(ny + 1)
+            pf_w[1:-1] = 0.5 * (pr["p_f"][1:, col] + pr["p_f"][:-1, col])
+            if self.no_slip:
+                mu_w = np.zeros(ny + 1)
+                mu_w[1:-1] = 0.5 * (pr["mu"][1:, col] + pr["mu"][:-1, col])
+                coeff = mu_w * 2.0 / dx
+            else:
+                coeff = self._wall_coeff(np.minimum(e_w, self.num.eps_cap), np.maximum(th_w, self.num.theta_floor),
+                                         v[:, col], pf_w)
+            a_p[:, col] += np.where(rows & active[:, col], coeff * dy, 0.0)
+        p = pr["p_mom"]
+        b[1:-1] -= (p[1:] - p[:-1]) * dx
+        u_at_v = np.zeros((ny + 1, nx))
+        u_at_v[1:-1] = 0.25 * (u[1:, 1:] + u[1:, :-1] + u[:-1, 1:] + u[:-1, :-1])
+        cu = rho * eps_f * vol / dx
+        cv = rho * eps_f * vol / dy
+        a_s += cv * np.maximum(v, 0.0)
+        a_n += cv * np.maximum(-v, 0.0)
+        a_w[:, 1:] += cu[:, 1:] * np.maximum(u_at_v[:, 1:], 0.0)
+        a_e[:, :-1] += cu[:, :-1] * np.maximum(-u_at_v[:, :-1], 0.0)
+        a_s[0] = 0.0
+        a_n[-1] = 0.0
+        a_p += a_w + a_e + a_s + a_n
+        # boundary faces: the outflow (bottom) and the open top copy their inner neighbour
+        # while it leaves the domain (zero normal stress), and close otherwise (no re-entry)
+        fixed_val = np.zeros_like(b)
+        link_n = np.zeros_like(b)
+        link_s = np.zeros_like(b)
+        link_n[0] = (v[1] < 0.0) & ~self.v_wall[0]
+        link_s[-1] = v[-2] > 0.0
+        return self._finish(a_p, a_w, a_e, a_s, a_n, b, active, fixed_val, link_s, link_n, x_prev=v)
+
+    def _finish(self, a_p, a_w, a_e, a_s, a_n, b, active, fixed_val, link_s=None, link_n=None, x_prev=None):
+        """Under-relax, replace inactive rows by x = fixed (or x = neighbour, for the outflow
+        rows), solve.
+
+        Implicit under-relaxation (Patankar): a_P -> a_P/alpha, b -> b + (1-alpha) a_P/alpha x*,
+        with alpha = MFIX's UR_FAC for U/V (0.5). It damps the period-2 cycles of the lagged
+        terms (Coulomb wall friction ~ 1/|u_slip|, the kink of eq 20 at div v = 0) and leaves
+        the converged solution unchanged.
+        """
+        alpha = self.num.ur_vel
+        if x_prev is not None and alpha < 1.0:
+            a_p = a_p / alpha
+            b = b + (1.0 - alpha) * a_p * x_prev
+        ina = ~active
+        a_p = np.where(ina, 1.0, a_p)
+        b = np.where(ina, fixed_val, b)
+        a_w = np.where(ina, 0.0, a_w)
+        a_e = np.where(ina, 0.0, a_e)
+        a_s = np.where(ina, 0.0 if link_s is None else link_s, a_s)
+        a_n = np.where(ina, 0.0 if link_n is None else link_n, a_n)
+        a_s[0] = 0.0
+        a_n[-1] = 0.0
+        x = _solve(five_point(a_p, a_w, a_e, a_s, a_n), b)
+        d = np.where(active, 1.0 / a_p, 0.0)   # e_f / A_f of MFIX's calc_e: velocity per unit force
+        return x, d
+
+    # ----------------------------------------------------------------- continuity
+    def _face_fluxes(self, u, v):
+        """Volume fluxes per unit depth through the faces [m^2/s]: (Fx (ny, nx+1), Fy (ny+1, nx))."""
+        return u * self.grid.dy, v * self.grid.dx
+
+    def _transport_matrix(self, u, v, dt, extra_diag=None):
+        """Implicit upwind continuity: V/dt eps + sum_out F eps_P - sum_in F eps_nb."""
+        gr = self.grid
+        fx, fy = self._face_fluxes(u, v)
+        vol = gr.dx * gr.dy
+        a_p = np.full((gr.ny, gr.nx), vol / dt)
+        a_p += np.maximum(fx[:, 1:], 0.0) + np.maximum(-fx[:, :-1], 0.0)
+        a_p += np.maximum(fy[1:, :], 0.0) + np.maximum(-fy[:-1, :], 0.0)
+        a_w = np.maximum(fx[:, :-1], 0.0)
+        a_e = np.maximum(-fx[:, 1:], 0.0)
+        a_s = np.maximum(fy[:-1, :], 0.0)
+        a_n = np.maximum(-fy[1:, :], 0.0)
+        a_w[:, 0] = a_e[:, -1] = 0.0
+        a_s[0] = a_n[-1] = 0.0      # the boundary faces only ever let solids out
+        if extra_diag is not None:
+            a_p = a_p + extra_diag
+        return a_p, a_w, a_e, a_s, a_n
+
+    def _transport(self, u, v, eps_old, dt):
+        gr = self.grid
+        mats = self._transport_matrix(u, v, dt)
+        eps = _solve(five_point(*mats), eps_old * (gr.dx * gr.dy / dt))
+        return np.maximum(eps, 0.0) if np.any(eps < 0.0) and np.min(eps) > -1e-14 else eps
+
+    def _eps_correction(self, pr, eps, eps_old, u, v, du, dv, dt):
+        """MFIX's solids-fraction correction (conv_source_epp.f), NUMERICS.md section 1 step 4.
+
+        Row P: V/dt e_P + sum_f eps_up A_f d_f A_f (K_P e_P - K_N e_N) + upwind convection of e
+        = -(mass residual of the starred field), with d_f = 1/a_f of the momentum row.
+        Returns the velocity corrections u' = -d_f A_f (K_N e_N - K_P e_P).
+        """
+        gr = self.grid
+        dx, dy, vol = gr.dx, gr.dy, gr.dx * gr.dy
+        k = pr["k_cp"]
+        a_p, a_w, a_e, a_s, a_n = self._transport_matrix(u, v, dt)
+        fx, fy = self._face_fluxes(u, v)
+        # residual of the starred field with eps* upwinded
+        ex = np.zeros_like(u)
+        ex[:, 1:-1] = _upwind(eps[:, :-1], eps[:, 1:], u[:, 1:-1])
+        ey = np.zeros_like(v)
+        ey[1:-1] = _upwind(eps[:-1], eps[1:], v[1:-1])
+        ey[0] = np.where(v[0] < 0.0, eps[0], 0.0)
+        ey[-1] = np.where(v[-1] > 0.0, eps[-1], 0.0)
+        gx, gy = ex * fx, ey * fy
+        resid = vol * (eps - eps_old) / dt + gx[:, 1:] - gx[:, :-1] + gy[1:] - gy[:-1]
+        # diffusion-like stiff-pressure term: D_f = eps_up A_f^2 d_f
+        dfx = ex * dy * dy * du
+        dfy = ey * dx * dx * dv
+        dfx[:, 0] = dfx[:, -1] = 0.0
+        dfy[0] = dfy[-1] = 0.0
+        a_p = a_p + k * (dfx[:, 1:] + dfx[:, :-1] + dfy[1:] + dfy[:-1])
+        a_e = a_e + dfx[:, 1:] * np.pad(k[:, 1:], ((0, 0), (0, 1)))
+        a_w = a_w + dfx[:, :-1] * np.pad(k[:, :-1], ((0, 0), (1, 0)))
+        a_n = a_n + dfy[1:] * np.pad(k[1:], ((0, 1), (0, 0)))
+        a_s = a_s + dfy[:-1] * np.pad(k[:-1], ((1, 0), (0, 0)))
+        e = _solve(five_point(a_p, a_w, a_e, a_s, a_n), -resid)
+        ke = k * e
+        u_c = np.zeros_like(u)
+        u_c[:, 1:-1] = -du[:, 1:-1] * dy * (ke[:, 1:] - ke[:, :-1])
+        v_c = np.zeros_like(v)
+        v_c[1:-1] = -dv[1:-1] * dx * (ke[1:] - ke[:-1])
+        return u_c, v_c, float(np.max(np.abs(resid)) / vol * dt)
+
+    # ----------------------------------------------------------------- granular energy
+    def _solve_theta(self, pr, eps, eps_old, theta_old, u, v, dt):
+        """Eq 3 in the mass-flux form matching the transport step, implicit in Theta."""
+        gr, rho, num = self.grid, self.rho_s, self.num
+        dx, dy, vol = gr.dx, gr.dy, gr.dx * gr.dy
+        ny, nx = gr.ny, gr.nx
+        kin = self.kinetic(np.minimum(eps, num.eps_cap), np.maximum(self.theta, num.theta_floor), self.kin_params)
+        fx, fy = self._face_fluxes(u, v)
+        ex = np.zeros_like(u)
+        ex[:, 1:-1] = _upwind(eps[:, :-1], eps[:, 1:], u[:, 1:-1])
+        ey = np.zeros_like(v)
+        ey[1:-1] = _upwind(eps[:-1], eps[1:], v[1:-1])
+        ey[0] = np.where(v[0] < 0.0, eps[0], 0.0)
+        ey[-1] = np.where(v[-1] > 0.0, eps[-1], 0.0)
+        mx, my = 1.5 * rho * ex * fx, 1.5 * rho * ey * fy
+        dil = num.eps_dilute
+        acc_new = 1.5 * rho * np.maximum(eps, dil) * vol / dt
+        acc_old = 1.5 * rho * np.maximum(eps_old, dil) * vol / dt
+        a_p = acc_new + np.maximum(mx[:, 1:], 0) + np.maximum(-mx[:, :-1], 0) + np.maximum(my[1:], 0) + np.maximum(-my[:-1], 0)
+        # the outflow of the mass-flux form minus its inflow equals the accumulation change
+        # only for the exact continuity solution; keep the form positive and consistent
+        a_w = np.maximum(mx[:, :-1], 0.0)
+        a_e = np.maximum(-mx[:, 1:], 0.0)
+        a_s = np.maximum(my[:-1], 0.0)
+        a_n = np.maximum(-my[1:], 0.0)
+        a_w[:, 0] = a_e[:, -1] = 0.0
+        a_s[0] = a_n[-1] = 0.0
+        b = acc_old * theta_old
+        # conduction (eq 11) with harmonic face conductivities; no conduction into empty cells
+        kap = kin.kappa_s
+        dense = self._eps_mask >= dil     # fixed per step, like the momentum faces
+        kx = np.where(dense[:, 1:] & dense[:, :-1], _harmonic(kap[:, 1:], kap[:, :-1]), 0.0) * dy / dx
+        ky = np.where(dense[1:] & dense[:-1], _harmonic(kap[1:], kap[:-1]), 0.0) * dx / dy
+        a_e[:, :-1] += kx
+        a_w[:, 1:] += kx
+        a_n[:-1] += ky
+        a_s[1:] += ky
+        a_p[:, :-1] += kx
+        a_p[:, 1:] += kx
+        a_p[:-1] += ky
+        a_p[1:] += ky
+        # production by the kinetic stress only: 2 mu_s S:S + eta mu_b (div v)^2 - P_s div v
+        div = pr["div"]
+        prod = 2.0 * kin.mu_s * pr["ss"] + self.eta * kin.mu_b * div**2
+        b += prod * vol
+        b += np.where(div < 0.0, -kin.p_s * div, 0.0) * vol
+        a_p += np.where(div > 0.0, kin.dp_s_dtheta * div, 0.0) * vol
+        # dissipation linearised: J(T) ~ 1.5 J*/T* T - 0.5 J*, implicit part on the diagonal
+        th_star = np.maximum(self.theta, num.theta_floor)
+        a_p += 1.5 * kin.dissipation / th_star * vol
+        b += 0.5 * kin.dissipation * vol
+        # Johnson-Jackson wall fluxes (eq 16) on side walls inside the bin and on the plate
+        if not self.no_slip:
+            self._theta_walls(a_p, b, eps, th_star, u, v)
+        a_p = np.where(dense, a_p, 1.0)
+        b = np.where(dense, b, num.theta_initial)
+        for arr in (a_w, a_e, a_s, a_n):
+            arr[~dense] = 0.0
+        if self.srO:   # MFIX holds Theta at the floor above packing (DESIGN.md section 2)
+            packed = eps > self.eps_max
+            a_p = np.where(packed, 1.0, a_p)
+            b = np.where(packed, num.theta_floor, b)
+            for arr in (a_w, a_e, a_s, a_n):
+                arr[packed] = 0.0
+        theta = _solve(five_point(a_p, a_w, a_e, a_s, a_n), b)
+        return np.maximum(theta, num.theta_floor)
+
+    def _theta_walls(self, a_p, b, eps, th_star, u, v):
+        gr, num = self.grid, self.num
+        dx, dy = gr.dx, gr.dy
+        eps_w = np.minimum(eps, num.eps_cap)
+        rows = self.bin_rows & np.ones(gr.ny, dtype=bool)
+        for col in (0, gr.nx - 1):
+            slip = 0.5 * (v[1:, col] + v[:-1, col])
+            w = self.wall(eps_w[:, col], th_star[:, col], slip, 0.0, self.wall_params)
+            on = rows & (self._eps_mask[:, col] >= num.eps_dilute)
+            b[:, col] += np.where(on, (w.production + 0.5 * w.dissipation) * dy, 0.0)
+            a_p[:, col] += np.where(on, 1.5 * w.dissipation / th_star[:, col] * dy, 0.0)
+        jp = gr.j_plate
+        for j in (jp, jp - 1):
+            if not 0 <= j < gr.ny:
+                continue
+            slip = 0.5 * (u[j, 1:] + u[j, :-1])
+            w = self.wall(eps_w[j], th_star[j], slip, 0.0, self.wall_params)
+            on = (~gr.orifice) & (self._eps_mask[j] >= num.eps_dilute)
+            b[j] += np.where(on, (w.production + 0.5 * w.dissipation) * dx, 0.0)
+            a_p[j] += np.where(on, 1.5 * w.dissipation / th_star[j] * dx, 0.0)
+
+    # ----------------------------------------------------------------- one step
+    def _try_step(self, dt):
+        """Outer iterations for one implicit step; returns the new fields or None."""
+        num = self.num
+        eps_old, theta_old, u_old, v_old = self.eps, self.theta, self.u, self.v
+        eps, theta, u, v = eps_old.copy(), theta_old.copy(), u_old.copy(), v_old.copy()
+        v_hist = [v]
+        self._eps_mask = eps_old
+        for k in range(1, num.max_outer + 1):
+            pr = self._properties(eps, theta, u, v)
+            u_s, du = self._solve_u(pr, eps, theta, u, v, u_old, dt)
+            v_s, dv = self._solve_v(pr, eps, theta, u, v, v_old, dt)
+            u_c, v_c, _ = self._eps_correction(pr, eps, eps_old, u_s, v_s, du, dv, dt)
+            u_new, v_new = u_s + u_c, v_s + v_c
+            self._outflow_rule(u_new, v_new)
+            eps_new = self._transport(u_new, v_new, eps_old, dt)
+            if not (np.all(np.isfinite(eps_new)) and np.all(np.isfinite(v_new)) and np.all(np.isfinite(u_new))):
+                self.fail_reason = "non-finite"
+                return None
+            if eps_new.max() >= num.eps_cap:
+                self.fail_reason = "eps cap"
+                return None
+            self.theta = theta     # the lagged Theta used in the linearisations
+            theta_new = self._solve_theta(pr, eps_new, eps_old, theta_old, u_new, v_new, dt)
+            self.theta = theta_old
+            d_eps = float(np.max(np.abs(eps_new - eps)))
+            # velocity scale: the largest velocity, but not below sqrt(g dy), the speed a free
+            # fall reaches over one cell, so a bed at rest does not demand absolute zero changes
+            vmax = max(float(np.max(np.abs(v_new))), float(np.max(np.abs(u_new))), self.v_scale)
+            d_vel = max(float(np.max(np.abs(v_new - v))), float(np.max(np.abs(u_new - u)))) / vmax
+            eps, theta, u, v = eps_new, theta_new, u_new, v_new
+            v_hist.append(v)
+            if k >= 2 and d_eps < num.tol_eps and d_vel < num.tol_vel:
+                return eps, theta, u, v, k, pr
+        dvv = np.abs(v_hist[-1] - v_hist[-2]) if len(v_hist) > 1 else np.zeros(1)
+        loc = np.unravel_index(int(np.argmax(dvv)), dvv.shape)
+        self.fail_reason = f"not converged: d_eps={d_eps:.2e} d_vel={d_vel:.2e} v-face {loc} v={[float(x[loc]) for x in v_hist[-4:]]}"
+        return None
+
+    def _outflow_rule(self, u, v):
+        """No re-entry through the outflow boundary and the open top."""
+        v[0] = np.minimum(v[0], 0.0)
+        v[-1] = np.maximum(v[-1], 0.0)
+        v[self.v_wall] = 0.0
+
+    def _cfl_dt(self):
+        gr = self.grid
+        carry_v = np.zeros_like(self.v, dtype=bool)
+        carry_v[1:-1] = 0.5 * (self.eps[1:] + self.eps[:-1]) > 1e-3
+        carry_u = np.zeros_like(self.u, dtype=bool)
+        carry_u[:, 1:-1] = 0.5 * (self.eps[:, 1:] + self.eps[:, :-1]) > 1e-3
+        vmax = max(float(np.max(np.abs(self.v[carry_v]), initial=0.0)) / gr.dy,
+                   float(np.max(np.abs(self.u[carry_u]), initial=0.0)) / gr.dx, 1e-12)
+        return self.num.cfl / vmax
+
+    def step(self):
+        """Advance one accepted time step (halving dt and retrying on failure)."""
+        num = self.num
+        dt = min(self.dt, num.dt_max, self._cfl_dt())
+        while True:
+            with np.errstate(all="ignore"):
+                try:
+                    res = self._try_step(dt)
+                except (FloatingPointError, RuntimeError, ValueError) as exc:
+                    self.fail_reason = repr(exc)
+                    res = None
+            if res is not None:
+                break
+            self.rejections += 1
+            dt *= 0.5
+            if dt < num.dt_min:
+                raise RuntimeError(f"time step fell below dt_min = {num.dt_min} s at t = {self.time:.6g} s")
+        eps, theta, u, v, k, pr = res
+        gr = self.grid
+        # boundary fluxes of this step, with the upwind eps the transport used (new level)
+        fo = -v[gr.j_plate, gr.orifice] * gr.dx
+        e_up = np.where(v[gr.j_plate, gr.orifice] < 0.0, eps[gr.j_plate, gr.orifice], eps[gr.j_plate - 1, gr.orifice]) \
+            if gr.j_plate > 0 else eps[0, gr.orifice]
+        w_orif = self.rho_s * float(np.sum(e_up * fo))
+        w_bot = self.rho_s * float(np.sum(-np.minimum(v[0], 0.0) * eps[0] * gr.dx))
+        w_top = self.rho_s * float(np.sum(np.maximum(v[-1], 0.0) * eps[-1] * gr.dx))
+        self.mass_orifice += w_orif * dt
+        self.mass_bottom += w_bot * dt
+        self.mass_top += w_top * dt
+        self.w_now = w_orif
+        n_cap = int(np.count_nonzero(pr["capped"] & (eps > num.eps_dilute)))
+        if n_cap:
+            self.cap_cell_seconds += n_cap * dt
+            self.cap_time += dt
+        self.eps, self.theta, self.u, self.v = eps, theta, u, v
+        self.eps_reached = max(self.eps_reached, float(eps.max()))
+        self.time += dt
+        self.iteration += 1
+        self.last_outer = k
+        self.last_dt = dt
+        if k <= num.easy_outer:
+            dt *= 1.25
+        elif k > 0.75 * num.max_outer:
+            dt *= 0.8
+        self.dt = min(dt, num.dt_max)
+
+    # ----------------------------------------------------------------- bookkeeping
+    def mass(self, region: str = "all") -> float:
+        """Solids mass per unit depth [kg/m] in the whole domain, or in the bin (above the plate)."""
+        gr = self.grid
+        e = self.eps if region == "all" else self.eps[gr.j_plate:]
+        return self.rho_s * float(np.sum(e)) * gr.dx * gr.dy
+
+    def pressure(self) -> np.ndarray:
+        """P_s + P_f at cell centres [Pa] for the current state."""
+        return self._properties(self.eps, self.theta, self.u, self.v)["p"]
+
+    _STATE_KEYS = ("eps", "theta", "u", "v", "time", "iteration", "dt", "mass_orifice", "mass_bottom",
+                   "mass_top", "rejections", "eps_reached", "cap_cell_seconds", "cap_time", "w_now")
+
+    def state(self) -> dict:
+        return {k: (np.array(getattr(self, k)) if isinstance(getattr(self, k), np.ndarray) else getattr(self, k))
+                for k in self._STATE_KEYS}
+
+    def load_state(self, state: dict) -> None:
+        for k in self._STATE_KEYS:
+            val = state[k]
+            if isinstance(getattr(self, k), np.ndarray):
+                setattr(self, k, np.array(val, dtype=float))
+            elif k in ("iteration", "rejections"):
+                setattr(self, k, int(val))
+            else:
+                setattr(self, k, float(val))
+
+    def check(self) -> str | None:
+        for name in ("eps", "theta", "u", "v"):
+            if not np.all(np.isfinite(getattr(self, name))):
+                return f"non-finite {name}"
+        if self.eps.min() < 0.0:
+            return f"negative eps_s ({self.eps.min():.3g})"
+        if self.theta.min() < 0.0:
+            return f"negative Theta ({self.theta.min():.3g})"
+        return None
+
+    def diagnostics(self) -> dict:
+        return {"W": self.w_now, "mass_bin": self.mass("bin"), "eps_max_now": float(self.eps.max()),
+                "dt": self.dt, "outer": self.last_outer}
+
+    def progress_text(self) -> str:
+        return f"t={self.time:.3f} s dt={self.dt:.1e} W={self.w_now:.2f} kg/(s m) it={self.last_outer}"

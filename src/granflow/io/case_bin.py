@@ -1,0 +1,103 @@
+"""Case model of the 2D bin discharge (continuum), DESIGN.md section 3 (paper figs 1-2)."""
+from __future__ import annotations
+
+from typing import Literal
+
+from pydantic import Field, model_validator
+
+from granflow.io.case import FrictionalSpec, Frozen, KineticSpec, Particles, WallSpec, register_case_kind
+
+
+class BinGeometry(Frozen):
+    """A rectangular bin with a centred bottom orifice and a free-fall chamber below it.
+
+    The bin occupies 0 <= x <= width, 0 <= y <= height; the orifice is the part of the bottom
+    plate (y = 0) with |x - width/2| < orifice/2. Below the plate the domain is extended by
+    ``extension`` (NUMERICS.md section 3, item 6) so the outflow condition does not sit on the
+    orifice plane; W is measured on the plane itself.
+    """
+
+    width: float = Field(0.08, gt=0.0, description="bin width [m]")
+    height: float = Field(1.0, gt=0.0, description="bin height [m]")
+    orifice: float = Field(0.014, ge=0.0, description="orifice width D_o [m]; 0 closes the bottom")
+    depth: float = Field(0.01, gt=0.0, description="out-of-plane depth H [m] (Beverloo's H; W is per unit depth)")
+    extension: float = Field(0.025, ge=0.0, description="free-fall chamber below the orifice [m]")
+    fill_height: float = Field(0.8, gt=0.0, description="initial bed height [m]")
+    fill_eps: float = Field(0.6, gt=0.0, lt=1.0, description="initial solids fraction of the bed [-]")
+    g: float = Field(9.81, ge=0.0, description="gravity, pointing to -y [m/s^2]")
+
+    @model_validator(mode="after")
+    def _fits(self):
+        if not self.orifice < self.width:
+            raise ValueError(f"orifice = {self.orifice!r}: must be below width = {self.width!r}")
+        if not self.fill_height < self.height:
+            raise ValueError(f"fill_height = {self.fill_height!r}: must be below height = {self.height!r}")
+        return self
+
+
+class BinNumerics(Frozen):
+    """Grid, time step and outer-iteration controls (NUMERICS.md sections 1 and 3)."""
+
+    dx: float = Field(0.002, gt=0.0, description="cell width [m]")
+    dy: float = Field(0.005, gt=0.0, description="cell height [m]")
+    dt_initial: float = Field(1e-4, gt=0.0, description="first time step [s]")
+    dt_min: float = Field(1e-7, gt=0.0, description="smallest time step before the run gives up [s]")
+    dt_max: float = Field(2e-3, gt=0.0, description="largest time step [s]")
+    cfl: float = Field(0.5, gt=0.0, le=5.0, description="largest |v| dt / dx over faces that carry solids [-]")
+    max_outer: int = Field(40, ge=2, description="outer iterations before a step is rejected")
+    easy_outer: int = Field(8, ge=1, description="a step converged within this many iterations lets dt grow")
+    ur_vel: float = Field(0.5, gt=0.0, le=1.0, description="under-relaxation of the velocities between outer iterations (MFIX UR_FAC) [-]")
+    tol_eps: float = Field(1e-6, gt=0.0, description="converged when eps changes less than this between iterations [-]")
+    tol_vel: float = Field(1e-4, gt=0.0, description="... and velocities less than this (relative to the largest) [-]")
+    eps_dilute: float = Field(1e-4, gt=0.0, lt=0.1, description="faces with less solids carry no momentum (dilute limit) [-]")
+    theta_initial: float = Field(1e-6, gt=0.0, description="initial granular temperature [m^2/s^2]")
+    theta_floor: float = Field(1e-12, gt=0.0, description="floor on Theta (MFIX's smallTheta) [m^2/s^2]")
+    slip_reg: float = Field(1e-5, gt=0.0, description="|u_slip| under which wall Coulomb friction is regularised [m/s]")
+    eps_cap: float = Field(0.999, gt=0.0, lt=1.0, description="solids fractions are held below this in the closures [-]")
+    corner_mean: Literal["harmonic", "arithmetic"] = Field(
+        "harmonic", description="how shear viscosities are averaged to cell corners (MFIX: harmonic)")
+
+
+class BinOutput(Frozen):
+    """Run length and what is recorded."""
+
+    t_end: float = Field(3.0, gt=0.0, description="simulated time [s]")
+    series_interval: float = Field(0.01, gt=0.0, description="W(t) sample interval [s]")
+    w_window: float = Field(0.1, gt=0.0, description="W is the mass through the orifice over this window / its length [s]")
+    snapshot_interval: float = Field(0.25, gt=0.0, description="eps and velocity snapshots [s]")
+    plateau_min: float = Field(0.5, gt=0.0, description="shortest plateau accepted [s]")
+    plateau_tol: float = Field(0.05, gt=0.0, lt=1.0, description="plateau: relative drift and scatter of W below this [-]")
+
+
+@register_case_kind
+class BinCase(Frozen):
+    """The continuum bin discharge: Johnson-Jackson walls, gravity, solids in vacuum."""
+
+    kind: Literal["bin"]
+    name: str = "bin"
+    particles: Particles
+    kinetic: KineticSpec = KineticSpec()
+    frictional: FrictionalSpec
+    wall: WallSpec
+    geometry: BinGeometry = BinGeometry()
+    numerics: BinNumerics = BinNumerics()
+    output: BinOutput = BinOutput()
+
+    @model_validator(mode="after")
+    def _consistent(self):
+        g, n = self.geometry, self.numerics
+        if not g.fill_eps < self.frictional.eps_max:
+            raise ValueError(f"geometry.fill_eps = {g.fill_eps!r}: must be below frictional.eps_max = {self.frictional.eps_max!r}")
+        nx = g.width / n.dx
+        if abs(nx - round(nx)) > 1e-6:
+            raise ValueError(f"numerics.dx = {n.dx!r}: must divide geometry.width = {g.width!r}")
+        n_o = g.orifice / n.dx
+        if abs(n_o - round(n_o)) > 1e-6:
+            raise ValueError(f"geometry.orifice = {g.orifice!r}: must be a whole number of cells of dx = {n.dx!r}")
+        for key, length in (("height", g.height), ("extension", g.extension)):
+            ny = length / n.dy
+            if abs(ny - round(ny)) > 1e-6:
+                raise ValueError(f"numerics.dy = {n.dy!r}: must divide geometry.{key} = {length!r}")
+        if not n.dt_min <= n.dt_initial <= n.dt_max:
+            raise ValueError(f"numerics.dt_initial = {n.dt_initial!r}: must lie in [dt_min, dt_max]")
+        return self
