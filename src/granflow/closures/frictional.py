@@ -81,6 +81,11 @@ class SchaefferParams:
             raise ValueError(f"gdot0 = {self.gdot0!r} 1/s: allowed >= 0")
 
 
+def sro_critical_pressure(eps_s, params: SchaefferParams):
+    """P_c of the S-R-O model (eq 17) and d P_c / d eps."""
+    return _stiff_branch(np.asarray(eps_s, dtype=float), params.eps_max)
+
+
 @register("frictional", "schaeffer", SchaefferParams)
 def schaeffer(eps_s, theta, div_v, strain_sq, params: SchaefferParams = SchaefferParams()) -> FrictionalResult:
     """Schaeffer (1987) / Syamlal-Rogers-O'Brien (1993) frictional stress, eqs 17-18.
@@ -108,7 +113,7 @@ def schaeffer(eps_s, theta, div_v, strain_sq, params: SchaefferParams = Schaeffe
     strain_sq = np.asarray(strain_sq, dtype=float)
     shape = np.broadcast_shapes(eps.shape, np.shape(theta), np.shape(div_v), strain_sq.shape)
     eps = np.broadcast_to(eps, shape)
-    p_c, dp_c = _stiff_branch(eps, params.eps_max)
+    p_c, dp_c = sro_critical_pressure(eps, params)
     i2d = 0.5 * np.broadcast_to(strain_sq, shape) + 0.25 * params.gdot0**2
     mu_f = p_c * sin(params.delta) / (2.0 * np.sqrt(np.maximum(i2d, I2D_FLOOR)))
     mu_f, capped = _apply_cap(mu_f, params.mu_f_max)
@@ -258,3 +263,9 @@ def srivastava_sundaresan(
     mu_f = sin_d / sqrt(2.0) * p_f / zeta * brace
     mu_f, capped = _apply_cap(mu_f, p.mu_f_max)
     return FrictionalResult(p_c, dp_c, p_f, dp_c * ratio, mu_f, capped)
+
+
+# P_c alone, for solvers that need the plastic pressure without the viscosity (at div v = 0,
+# P_f = P_c in both models)
+schaeffer.critical_pressure = sro_critical_pressure
+srivastava_sundaresan.critical_pressure = ss_critical_pressure

@@ -49,6 +49,21 @@ class LunParams:
         return 0.5 * (1.0 + self.e)
 
 
+def lun_pressure(eps_s, theta, params: LunParams = LunParams()):
+    """Eq 7 alone: (P_s, dP_s/deps, dP_s/dtheta), for solvers that need only the pressure.
+
+    P_s = eps rho_s Theta (1 + 4 eta eps g0);
+    dP_s/deps = rho_s Theta (1 + 8 eta eps g0 + 4 eta eps^2 g0');  dP_s/dTheta = P_s/Theta.
+    """
+    eps = np.asarray(eps_s, dtype=float)
+    theta = np.asarray(theta, dtype=float)
+    rho, eta = params.rho_s, params.eta
+    g0, dg0 = entry("radial", params.radial).func(eps)
+    dp_s_dtheta = eps * rho * (1.0 + 4.0 * eta * eps * g0)
+    dp_s_deps = rho * theta * (1.0 + 8.0 * eta * eps * g0 + 4.0 * eta * eps**2 * dg0)
+    return dp_s_dtheta * theta, dp_s_deps, dp_s_dtheta, g0
+
+
 @register("kinetic", "lun", LunParams)
 def lun(eps_s, theta, params: LunParams = LunParams()) -> KineticResult:
     """Lun et al. (1984) pressure, viscosities, conductivity and dissipation (eqs 7, 9-14).
@@ -81,12 +96,8 @@ def lun(eps_s, theta, params: LunParams = LunParams()) -> KineticResult:
     eps = np.asarray(eps_s, dtype=float)
     theta = np.asarray(theta, dtype=float)
     rho, d, eta = params.rho_s, params.d_p, params.eta
-    g0, dg0 = entry("radial", params.radial).func(eps)
+    p_s, dp_s_deps, dp_s_dtheta, g0 = lun_pressure(eps, theta, params)
     eg = eps * g0
-
-    p_s = eps * rho * theta * (1.0 + 4.0 * eta * eg)
-    dp_s_deps = rho * theta * (1.0 + 8.0 * eta * eg + 4.0 * eta * eps**2 * dg0)
-    dp_s_dtheta = eps * rho * (1.0 + 4.0 * eta * eg)
 
     sqrt_pi_theta = np.sqrt(np.pi * theta)
     mu = 5.0 / 96.0 * rho * d * sqrt_pi_theta

@@ -8,6 +8,7 @@ from __future__ import annotations
 import numpy as np
 
 from granflow.closures import get
+from granflow.closures.kinetic import lun_pressure
 
 
 class NormalStress:
@@ -25,16 +26,17 @@ class NormalStress:
         self.kp = kinetic_params
         self.fr = get("frictional", frictional)
         self.fp = frictional_params
+        self.pc = self.fr.critical_pressure
         # eq 19 as printed is singular at eps_max (P_c -> inf from below, ~0 just above), so
         # its monotone branch ends there; every other law here rises without bound up to 1
         singular = frictional == "srivastava_sundaresan" and getattr(frictional_params, "pc_form", "") == "paper"
         self.eps_hi = frictional_params.eps_max if singular else 1.0
 
     def total(self, eps, theta):
-        """(P_tot, dP_tot/deps, dP_tot/dtheta) at div v = 0."""
-        k = self.kin(eps, theta, self.kp)
-        f = self.fr(eps, theta, 0.0, 0.0, self.fp)
-        return k.p_s + f.p_f, k.dp_s_deps + f.dp_f_deps, k.dp_s_dtheta
+        """(P_tot, dP_tot/deps, dP_tot/dtheta) at div v = 0, where P_f = P_c (eq 20)."""
+        p_s, dp_s_deps, dp_s_dtheta, _ = lun_pressure(eps, theta, self.kp)
+        p_c, dp_c = self.pc(eps, self.fp)
+        return p_s + p_c, dp_s_deps + dp_c, dp_s_dtheta
 
     def invert(self, p, theta, guess=None, ftol=1e-14, max_iter=200):
         """eps with P_tot(eps, theta) = p, elementwise, to |ln P_tot - ln p| <= ftol.
