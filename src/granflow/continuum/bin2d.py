@@ -37,6 +37,9 @@ import scipy.sparse.linalg as spla
 from granflow import closures
 from granflow.api import register_runner
 
+#: columns of the recorded time series
+SERIES = ("time", "mass_orifice", "mass_bin", "mass_all", "mass_bottom", "mass_top", "eps_max", "n_capped", "dt")
+
 #: Weak floor under face viscosities in harmonic means, so an empty cell gives ~0, not 0/0.
 MU_FLOOR = 1e-12  # [Pa s]
 
@@ -167,8 +170,18 @@ class BinModel:
         self.eps_reached = float(self.eps.max())
         self.cap_cell_seconds = 0.0   # sum over steps of (cells with mu_f capped) * dt
         self.cap_time = 0.0           # simulated time with any cell capped
+        self.n_capped = 0
         self.w_now = 0.0              # orifice mass flux of the last step [kg/(s m)]
         self.v_scale = float(np.sqrt(max(self.g, 1e-3) * grid.dy))
+        out = case.output
+        self.series_interval, self.snapshot_interval = out.series_interval, out.snapshot_interval
+        self.series = np.zeros((0, len(SERIES)))
+        self.snap_t = np.zeros(0)
+        self.snap_eps = np.zeros((0, ny, nx))
+        self.snap_u = np.zeros((0, ny, nx))
+        self.snap_v = np.zeros((0, ny, nx))
+        self.snap_theta = np.zeros((0, ny, nx))
+        self.mass_initial = self.mass("bin")
         self._masks()
 
     # ----------------------------------------------------------------- fixed masks
@@ -697,12 +710,35 @@ class BinModel:
         self.time += dt
         self.iteration += 1
         self.last_outer = k
+        self.n_capped = n_cap
+        self._record(dt)
         self.last_dt = dt
         if k <= num.easy_outer:
             dt *= 1.25
         elif k > 0.75 * num.max_outer:
             dt *= 0.8
         self.dt = min(dt, num.dt_max)
+
+    def _record(self, dt):
+        if self.series.shape[0] == 0 or self.time >= self.series[-1, 0] + self.series_interval * (1 - 1e-9):
+            row = [self.time, self.mass_orifice, self.mass("bin"), self.mass("all"), self.mass_bottom,
+                   self.mass_top, float(self.eps.max()), float(self.n_capped), dt]
+            self.series = np.vstack([self.series, row])
+        if self.snap_t.size == 0 or self.time >= self.snap_t[-1] + self.snapshot_interval * (1 - 1e-9):
+            self.snapshot()
+
+    def snapshot(self):
+        """Append eps, Theta and the cell-centred velocities at the current time."""
+        uc, vc = self.centre_velocity()
+        self.snap_t = np.append(self.snap_t, self.time)
+        self.snap_eps = np.concatenate([self.snap_eps, self.eps[None]])
+        self.snap_theta = np.concatenate([self.snap_theta, self.theta[None]])
+        self.snap_u = np.concatenate([self.snap_u, uc[None]])
+        self.snap_v = np.concatenate([self.snap_v, vc[None]])
+
+    def centre_velocity(self):
+        """Face velocities averaged to the cell centres [m/s], shapes (ny, nx)."""
+        return 0.5 * (self.u[:, 1:] + self.u[:, :-1]), 0.5 * (self.v[1:] + self.v[:-1])
 
     # ----------------------------------------------------------------- bookkeeping
     def mass(self, region: str = "all") -> float:
@@ -716,7 +752,8 @@ class BinModel:
         return self._properties(self.eps, self.theta, self.u, self.v)["p"]
 
     _STATE_KEYS = ("eps", "theta", "u", "v", "time", "iteration", "dt", "mass_orifice", "mass_bottom",
-                   "mass_top", "rejections", "eps_reached", "cap_cell_seconds", "cap_time", "w_now")
+                   "mass_top", "rejections", "eps_reached", "cap_cell_seconds", "cap_time", "w_now",
+                   "series", "snap_t", "snap_eps", "snap_u", "snap_v", "snap_theta", "mass_initial")
 
     def state(self) -> dict:
         return {k: (np.array(getattr(self, k)) if isinstance(getattr(self, k), np.ndarray) else getattr(self, k))
@@ -748,3 +785,99 @@ class BinModel:
 
     def progress_text(self) -> str:
         return f"t={self.time:.3f} s dt={self.dt:.1e} W={self.w_now:.2f} kg/(s m) it={self.last_outer}"
+
+
+# --------------------------------------------------------------------------- runner
+def to_dataset(model: BinModel, wall_time: float = float("nan")):
+    """The result Dataset: W(t) and mass time series, snapshots, plateau and run figures."""
+    import xarray as xr
+
+    from granflow.continuum.bin_analysis import beverloo_c, detect_plateau, windowed_rate
+    from granflow.io.netcdf import provenance_attrs
+
+    case, gr = model.case, model.grid
+    out = case.output
+    ser = {name: model.series[:, k] for k, name in enumerate(SERIES)}
+    t = ser["time"]
+    w = windowed_rate(np.concatenate([[0.0], t]), np.concatenate([[0.0], ser["mass_orifice"]]), out.w_window)[1:]
+    pl = detect_plateau(t, w, out.plateau_min, out.plateau_tol, out.w_window)
+    d_o = float(np.count_nonzero(gr.orifice) * gr.dx)
+    rho_b = case.geometry.fill_eps * model.rho_s
+    balance = (ser["mass_bin"] - model.mass_initial + ser["mass_orifice"] + ser["mass_top"]) / model.mass_initial \
+        if t.size else np.zeros(0)
+    ds = xr.Dataset(
+        {
+            "W": ("time", w, {"units": "kg/(s m)", "long_name": f"discharge rate per unit depth, {out.w_window} s window"}),
+            "mass_orifice": ("time", ser["mass_orifice"], {"units": "kg/m", "long_name": "cumulative mass through the orifice"}),
+            "mass_bin": ("time", ser["mass_bin"], {"units": "kg/m", "long_name": "solids mass in the bin (above the plate)"}),
+            "mass_balance": ("time", balance, {"units": "1", "long_name": "(M_bin - M_0 + M_orifice + M_top)/M_0"}),
+            "eps_max_t": ("time", ser["eps_max"], {"units": "1", "long_name": "largest eps_s in the domain"}),
+            "n_capped": ("time", ser["n_capped"], {"units": "1", "long_name": "cells where the mu_f cap acts"}),
+            "dt": ("time", ser["dt"], {"units": "s"}),
+            "eps_s": (("t_snap", "y", "x"), model.snap_eps, {"units": "1"}),
+            "theta": (("t_snap", "y", "x"), model.snap_theta, {"units": "m^2/s^2"}),
+            "u_s": (("t_snap", "y", "x"), model.snap_u, {"units": "m/s", "long_name": "x velocity at cell centres"}),
+            "v_s": (("t_snap", "y", "x"), model.snap_v, {"units": "m/s", "long_name": "y velocity at cell centres"}),
+        },
+        coords={"time": ("time", t, {"units": "s"}), "t_snap": ("t_snap", model.snap_t, {"units": "s"}),
+                "x": ("x", gr.xc, {"units": "m"}), "y": ("y", gr.yc, {"units": "m"})},
+    )
+    ds.attrs.update(provenance_attrs(case))
+    ds.attrs.update({
+        "plateau_found": int(pl.found), "plateau_t_start": pl.t_start, "plateau_t_end": pl.t_end,
+        "W_plateau": pl.w_mean, "W_plateau_err": pl.w_err, "plateau_drift": pl.drift, "plateau_scatter": pl.scatter,
+        "C_beverloo": float(beverloo_c(pl.w_mean, rho_b, d_o, case.geometry.g)) if pl.found else np.nan,
+        "orifice_width": d_o, "orifice_offset": float(gr.orifice_offset), "rho_B": rho_b,
+        "eps_reached": model.eps_reached, "cap_cell_seconds": model.cap_cell_seconds, "cap_time": model.cap_time,
+        "rejected_steps": model.rejections, "steps": model.iteration, "cells": gr.nx * gr.ny,
+        "wall_time": wall_time, "sim_time": model.time,
+        "mass_balance_max": float(np.max(np.abs(balance))) if balance.size else 0.0,
+    })
+    return ds
+
+
+def figure(ds, path):
+    """W(t) with the detected plateau shaded (paper fig 1 for one run)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from granflow.io.atomic import atomic_path
+
+    fig, ax = plt.subplots(figsize=(6, 4))
+    ax.plot(ds["time"], ds["W"], lw=1.2, label=ds.attrs.get("case_name", "bin"))
+    if ds.attrs.get("plateau_found"):
+        ax.axvspan(ds.attrs["plateau_t_start"], ds.attrs["plateau_t_end"], color="0.85", zorder=0,
+                   label=f"plateau W = {ds.attrs['W_plateau']:.2f} kg/(s m)")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("W [kg/(s m)]")
+    ax.set_title(f"D_o = {100 * ds.attrs['orifice_width']:.1f} cm")
+    ax.legend(loc="lower right")
+    fig.tight_layout()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png", dpi=120)
+    plt.close(fig)
+    return path
+
+
+@register_runner("bin", figure=figure, stem="bin")
+def run_case(case, options):
+    """Run a bin case through the shared Simulation (checkpoints, resume, NaN guard, progress)."""
+    from granflow.api import case_hash
+    from granflow.simulation import Simulation
+
+    model = BinModel(case)
+    sim = Simulation(model, stop_time=case.output.t_end, checkpoint_dir=options.checkpoint_dir,
+                     meta={"case_hash": case_hash(case)}, progress=not options.quiet,
+                     description=f"bin {case.name}")
+    if options.resume:
+        sim.resume()
+    if not options.quiet:
+        gr = model.grid
+        print(f"bin {case.name}: {gr.nx} x {gr.ny} = {gr.nx * gr.ny} cells, t_end = {case.output.t_end} s, "
+              f"dt {case.numerics.dt_initial:.0e}..{case.numerics.dt_max:.0e} s (adaptive); "
+              f"about {3.0 * gr.nx * gr.ny / 1000 * case.output.t_end:.0f} min wall at ~3 min per simulated s per 1000 cells")
+    t0 = _time.perf_counter()
+    sim.run()
+    return to_dataset(model, _time.perf_counter() - t0)

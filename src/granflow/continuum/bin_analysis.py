@@ -1,0 +1,87 @@
+"""Discharge-rate analysis of a bin run: W(t) from the cumulative orifice mass, plateau detection,
+Beverloo's constant (DESIGN.md section 3, paper eq 23)."""
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+
+def windowed_rate(t, m_out, window):
+    """W(t_k) = (M(t_k) - M(t_k - window)) / window from the cumulative mass M [kg/m] -> [kg/(s m)].
+
+    M is interpolated linearly between samples; samples with t_k < window are NaN.
+    """
+    t = np.asarray(t, dtype=float)
+    m_out = np.asarray(m_out, dtype=float)
+    w = np.full(t.shape, np.nan)
+    ok = t >= window - 1e-12
+    if t.size < 2 or not ok.any():
+        return w
+    w[ok] = (m_out[ok] - np.interp(t[ok] - window, t, m_out)) / window
+    return w
+
+
+class Plateau(NamedTuple):
+    found: bool
+    t_start: float     #: [s]
+    t_end: float       #: [s]
+    w_mean: float      #: mean W over the window [kg/(s m)]
+    w_err: float       #: standard error of that mean from the scatter (independent windows) [kg/(s m)]
+    drift: float       #: |slope| * duration / mean over the window [-]
+    scatter: float     #: rms residual about the linear fit / mean [-]
+
+
+def detect_plateau(t, w, min_duration, tol, window):
+    """The longest time window over which W(t) is flat: the linear fit's relative change over
+    the window and the rms scatter about it are both below ``tol``.
+
+    Parameters
+    ----------
+    t, w : samples of W(t) (NaN samples are skipped) [s], [kg/(s m)]
+    min_duration : shortest window accepted [s]
+    tol : relative drift and scatter allowed [-]
+    window : the averaging window of W, for the standard error (independent samples) [s]
+    """
+    t = np.asarray(t, dtype=float)
+    w = np.asarray(w, dtype=float)
+    good = np.isfinite(w)
+    t, w = t[good], w[good]
+    n = t.size
+    none = Plateau(False, np.nan, np.nan, np.nan, np.nan, np.nan, np.nan)
+    if n < 3:
+        return none
+    # prefix sums: O(1) least squares for every (start, end) pair
+    c = lambda a: np.concatenate([[0.0], np.cumsum(a)])  # noqa: E731
+    s1, st, sw, stt, stw, sww = c(np.ones(n)), c(t), c(w), c(t * t), c(t * w), c(w * w)
+    i, j = np.triu_indices(n, k=2)
+    j = j + 1                                   # window is samples i .. j-1
+    j = np.minimum(j, n)
+    dur = t[j - 1] - t[i]
+    keep = dur >= min_duration
+    i, j, dur = i[keep], j[keep], dur[keep]
+    if i.size == 0:
+        return none
+    nn = s1[j] - s1[i]
+    mt, mw = (st[j] - st[i]) / nn, (sw[j] - sw[i]) / nn
+    vtt = (stt[j] - stt[i]) / nn - mt**2
+    vtw = (stw[j] - stw[i]) / nn - mt * mw
+    vww = (sww[j] - sww[i]) / nn - mw**2
+    slope = vtw / np.maximum(vtt, 1e-300)
+    resid = np.sqrt(np.maximum(vww - slope * vtw, 0.0))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        drift = np.abs(slope) * dur / np.abs(mw)
+        scatter = resid / np.abs(mw)
+    ok = (drift < tol) & (scatter < tol) & (mw > 0.0)
+    if not ok.any():
+        return none
+    k = np.flatnonzero(ok)[np.argmax(dur[ok])]
+    n_ind = max(dur[k] / window, 1.0)
+    std = np.sqrt(max(vww[k], 0.0))
+    return Plateau(True, float(t[i[k]]), float(t[j[k] - 1]), float(mw[k]), float(std / np.sqrt(n_ind)),
+                   float(drift[k]), float(scatter[k]))
+
+
+def beverloo_c(w, rho_b, d_o, g=9.81):
+    """Beverloo's constant from W per unit depth: C = W / (rho_B g^0.5 D_o^1.5) (paper eq 23 / H)."""
+    return np.asarray(w) / (rho_b * np.sqrt(g) * np.asarray(d_o) ** 1.5)
