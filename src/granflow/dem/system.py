@@ -57,12 +57,20 @@ class Box:
 
 
 def _check_threads(threads):
+    import os
+
     import numba
 
     threads = int(threads)
     top = numba.config.NUMBA_NUM_THREADS
     if not 1 <= threads <= top:
         raise ValueError(f"threads = {threads!r} outside the allowed range [1, {top}]")
+    if threads > 1:
+        # The threaded kernel opens a few parallel regions per time step (~25 us of work for
+        # the 1528-disk cell). With OpenMP's default passive wait, waking the threads cost
+        # ~800 us per region on a busy 2-core machine, against ~2 us when they spin. Only takes
+        # effect if set before the OpenMP runtime starts (the first parallel call).
+        os.environ.setdefault("OMP_WAIT_POLICY", "ACTIVE")
     return threads
 
 
