@@ -110,6 +110,18 @@ def _cmd_run(args) -> int:
     return 0
 
 
+def _cmd_study(args) -> int:
+    if args.study == "couette":
+        from granflow.studies.couette import couette_study
+
+        study = couette_study(args.output, args.preset, fit_phi=args.fit_specularity,
+                              scheduler=args.scheduler, progress=not args.quiet)
+        for path in study.files:
+            print(path)
+        return 0
+    raise InputError(f"study {args.study!r}: not available in this version")
+
+
 # --------------------------------------------------------------------------- main
 
 def build_parser() -> argparse.ArgumentParser:
@@ -141,6 +153,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--resume", action="store_true", help="continue from the checkpoint in the output folder")
     p.add_argument("--quiet", action="store_true", help="no progress display")
     p.set_defaults(func=_cmd_run)
+
+    p = sub.add_parser("study", help="regenerate a piece of the paper's evidence")
+    p.add_argument("study", choices=["couette"], help="couette: DEM shear cell beside both continuum models (figs 3-4)")
+    p.add_argument("-o", "--output", default="results", help="output folder (default: results)")
+    p.add_argument("--preset", default="quick", choices=["quick", "full", "tiny"],
+                   help="quick: minutes (softer DEM contacts, said in the outputs); full: the paper's case (hours); "
+                        "tiny: seconds, plumbing only")
+    p.add_argument("--fit-specularity", action="store_true", help="fit phi of each model to the DEM profiles")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS", help="an existing dask scheduler")
+    p.add_argument("--quiet", action="store_true", help="no progress display")
+    p.set_defaults(func=_cmd_study)
 
     try:
         from granflow.cli_dem import add_dem_commands
