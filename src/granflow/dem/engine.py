@@ -584,8 +584,8 @@ def transpose_list(nb_start, nb_j, N):
 
 
 @njit(cache=True, parallel=True)
-def compute_forces_threaded(P, nb_start, nb_j, tr_start, tr_k, H, PF, geom, law, update, acc):
-    """``compute_forces`` in two race-free passes over threads (PF: (3, M) pair scratch)."""
+def _pairs_threaded(P, nb_start, nb_j, H, PF, rowmax, geom, law):
+    """Pass 1 of the threaded step: each pair's force (PF[0:2]), tor3 (PF[2]) and history."""
     N = P.shape[1]
     L = geom[G_L]
     Ly = geom[G_LY]
@@ -603,16 +603,11 @@ def compute_forces_threaded(P, nb_start, nb_j, tr_start, tr_k, H, PF, geom, law,
     vx = P[IVX]
     vy = P[IVY]
     om = P[IOM]
-    fx = P[IFX]
-    fy = P[IFY]
-    tq = P[ITQ]
     rad = P[IR]
     mass = P[IM]
-    gx = geom[G_GX]
-    gy = geom[G_GY]
-    rowmax = np.zeros(N)
     for i in prange(N):
         ri = rad[i]
+        rmax = 0.0
         for k in range(nb_start[i], nb_start[i + 1]):
             j = nb_j[k]
             dx = x[i] - x[j]
@@ -636,19 +631,54 @@ def compute_forces_threaded(P, nb_start, nb_j, tr_start, tr_k, H, PF, geom, law,
                 PF[2, k] = 0.0
                 continue
             ovl = (radsum - math.sqrt(rsq)) / radsum
-            if ovl > rowmax[i]:
-                rowmax[i] = ovl
+            if ovl > rmax:
+                rmax = ovl
             fpx, fpy, tor3, s1, s2 = _pair_force(
                 dx, dy, rsq, radsum, ri, rad[j], mass[i], mass[j], vx[i] - vx[j], vy[i] - vy[j],
-                om[i], om[j], H[0, k], H[1, k], kn, kt, gamman, gammat, xmu, dt, update)
+                om[i], om[j], H[0, k], H[1, k], kn, kt, gamman, gammat, xmu, dt, True)
             H[0, k] = s1
             H[1, k] = s2
             PF[0, k] = fpx
             PF[1, k] = fpy
             PF[2, k] = tor3
+        rowmax[i] = rmax
+
+
+@njit(cache=True, parallel=True)
+def _gather_kick_drift(P, nb_start, tr_start, tr_k, PF, W, d2, geom, law, opening):
+    """Pass 2 of the threaded step, per particle: sum its pairs (own row, then transposed row,
+    a fixed order), add gravity and the walls (their forces on the walls into W), the closing
+    half kick and, if ``opening``, the next step's opening kick and drift (d2: displacement^2)."""
+    N = P.shape[1]
+    Ly = geom[G_LY]
+    dt = geom[G_DT]
+    dtf = 0.5 * dt
+    walls = geom[G_WALLS] != 0.0
+    ulo = geom[G_ULO]
+    uhi = geom[G_UHI]
+    gx = geom[G_GX]
+    gy = geom[G_GY]
+    knw = law[5]
+    ktw = law[6]
+    gnw = law[7]
+    gtw = law[8]
+    muw = law[9]
+    x = P[IX]
+    y = P[IY]
+    vx = P[IVX]
+    vy = P[IVY]
+    om = P[IOM]
+    fx = P[IFX]
+    fy = P[IFY]
+    tq = P[ITQ]
+    rad = P[IR]
+    m = P[IM]
+    inert = P[II]
+    x0 = P[IX0]
+    y0 = P[IY0]
     for i in prange(N):
-        a = mass[i] * gx
-        b = mass[i] * gy
+        a = m[i] * gx
+        b = m[i] * gy
         t = 0.0
         for k in range(nb_start[i], nb_start[i + 1]):
             a += PF[0, k]
@@ -659,12 +689,49 @@ def compute_forces_threaded(P, nb_start, nb_j, tr_start, tr_k, H, PF, geom, law,
             a -= PF[0, k]
             b -= PF[1, k]
             t += PF[2, k]
+        c = -rad[i] * t
+        W[0, i] = 0.0
+        W[1, i] = 0.0
+        W[2, i] = 0.0
+        W[3, i] = 0.0
+        if walls:
+            dlo = y[i]
+            if dlo <= rad[i]:
+                wa, wb, wc = _wall_contact(P, i, dlo, ulo, knw, ktw, gnw, gtw, muw, dt, True, IWLO)
+                a += wa
+                b += wb
+                c += wc
+                W[0, i] = -wa
+                W[1, i] = -wb
+            else:
+                P[IWLO, i] = 0.0
+            dhi = y[i] - Ly
+            if -dhi <= rad[i]:
+                wa, wb, wc = _wall_contact(P, i, dhi, uhi, knw, ktw, gnw, gtw, muw, dt, True, IWHI)
+                a += wa
+                b += wb
+                c += wc
+                W[2, i] = -wa
+                W[3, i] = -wb
+            else:
+                P[IWHI, i] = 0.0
         fx[i] = a
         fy[i] = b
-        tq[i] = -rad[i] * t
-    acc[A_MAXOVL] = max(acc[A_MAXOVL], rowmax.max())
-    if geom[G_WALLS] != 0.0:
-        _wall_forces(P, geom, law, update, acc)
+        tq[i] = c
+        ka = dtf / m[i]
+        kb = dtf / inert[i]
+        vx[i] += ka * a
+        vy[i] += ka * b
+        om[i] += kb * c
+        if opening:
+            vx[i] += ka * a
+            vy[i] += ka * b
+            om[i] += kb * c
+            x[i] += dt * vx[i]
+            y[i] += dt * vy[i]
+            ddx = x[i] - x0[i]
+            ddy = y[i] - y0[i]
+            d2[i] = ddx * ddx + ddy * ddy
 
 
 @njit(cache=True, parallel=True)
@@ -698,36 +765,23 @@ def _kick_drift(P, dt):
     return d2.max() if not np.any(np.isnan(d2)) else np.inf
 
 
-@njit(cache=True, parallel=True)
-def _kick(P, dt):
-    N = P.shape[1]
-    dtf = 0.5 * dt
-    vx = P[IVX]
-    vy = P[IVY]
-    om = P[IOM]
-    fx = P[IFX]
-    fy = P[IFY]
-    tq = P[ITQ]
-    m = P[IM]
-    inert = P[II]
-    for i in prange(N):
-        a = dtf / m[i]
-        vx[i] += a * fx[i]
-        vy[i] += a * fy[i]
-        om[i] += dtf * tq[i] / inert[i]
-
-
 @njit(cache=True)
 def run_steps_threaded(P, pid, nb_start, nb_j, H, geom, law, nsteps, acc):
-    """``run_steps`` with the threaded force kernel (numba threads; rebuilds stay serial)."""
+    """``run_steps`` on numba threads: two parallel passes per step (pairs; then per particle
+    gather, walls, kicks and drift); rebuilds, the skin check and the sums stay serial."""
     N = P.shape[1]
     dt = geom[G_DT]
     half_skin_sq = (0.5 * geom[G_SKIN]) ** 2
     ok = True
+    if nsteps <= 0:
+        return P, pid, nb_start, nb_j, H, ok
     tr_start, tr_k = transpose_list(nb_start, nb_j, N)
     PF = np.empty((3, nb_j.size))
+    rowmax = np.zeros(N)
+    W = np.zeros((4, N))
+    d2 = np.empty(N)
+    maxd = _kick_drift(P, dt)
     for step in range(nsteps):
-        maxd = _kick_drift(P, dt)
         if not (maxd <= 1e300):
             ok = False
             break
@@ -736,8 +790,34 @@ def run_steps_threaded(P, pid, nb_start, nb_j, H, geom, law, nsteps, acc):
             tr_start, tr_k = transpose_list(nb_start, nb_j, N)
             PF = np.empty((3, nb_j.size))
             acc[A_REBUILDS] += 1.0
-        compute_forces_threaded(P, nb_start, nb_j, tr_start, tr_k, H, PF, geom, law, True, acc)
-        _kick(P, dt)
+        _pairs_threaded(P, nb_start, nb_j, H, PF, rowmax, geom, law)
+        opening = step < nsteps - 1
+        _gather_kick_drift(P, nb_start, tr_start, tr_k, PF, W, d2, geom, law, opening)
+        # serial sums in a fixed order: the diagnostics do not depend on the thread count
+        mo = acc[A_MAXOVL]
+        s0 = 0.0
+        s1 = 0.0
+        s2 = 0.0
+        s3 = 0.0
+        maxd = 0.0
+        for i in range(N):
+            if rowmax[i] > mo:
+                mo = rowmax[i]
+            s0 += W[0, i]
+            s1 += W[1, i]
+            s2 += W[2, i]
+            s3 += W[3, i]
+            if opening:
+                v = d2[i]
+                if not (v < 1e300):
+                    maxd = np.inf
+                elif v > maxd:
+                    maxd = v
+        acc[A_MAXOVL] = mo
+        acc[A_FX_LO] += s0
+        acc[A_FY_LO] += s1
+        acc[A_FX_HI] += s2
+        acc[A_FY_HI] += s3
         acc[A_STEPS] += 1.0
     return P, pid, nb_start, nb_j, H, ok
 

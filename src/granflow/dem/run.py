@@ -264,7 +264,6 @@ def _run_attrs(case, model: ShearCellModel):
 
 
 def _make_model(case):
-    from granflow.dem.system import _check_threads
     from granflow.errors import InputError
 
     r = case.run
@@ -273,7 +272,7 @@ def _make_model(case):
                            samples_per_block=r.samples_per_block, series_strain=r.series_strain,
                            batch_steps=case.numerics.batch_steps)
     try:
-        model.system.threads = _check_threads(case.numerics.threads)
+        model.system.threads = case.numerics.threads
     except ValueError as exc:
         raise InputError(f"numerics.{exc}") from None
     return model

@@ -127,7 +127,7 @@ class DEMSystem:
         self.dt = float(dt)
         self.skin = float(skin)
         self.inertia = inertia
-        self.threads = _check_threads(threads)
+        self.threads = threads
         P = np.zeros((E.NF, N), dtype=np.float64)
         P[E.IX] = x
         P[E.IY] = y
@@ -151,6 +151,15 @@ class DEMSystem:
         # setup force evaluation, without advancing the history (as LAMMPS's setup)
         E.compute_forces(self.P, self.nb_start, self.nb_j, self.H, self._geom, self._law, False,
                          np.zeros(E.NACC))
+
+    @property
+    def threads(self):
+        """numba threads of the step kernel (1: serial kernel)."""
+        return self._threads
+
+    @threads.setter
+    def threads(self, value):
+        self._threads = _check_threads(value)
 
     # ----------------------------------------------------------------- internals
     def _make_geom(self):
@@ -267,7 +276,7 @@ class DEMSystem:
         self.dt = float(d["dt"])
         self.skin = float(d["skin"])
         self.inertia = str(d["inertia"])
-        self.threads = _check_threads(int(d["threads"])) if "threads" in d else 1
+        self.threads = int(d["threads"]) if "threads" in d else 1
         self.P = np.ascontiguousarray(d["P"], dtype=np.float64).copy()
         self.pid = np.asarray(d["pid"], dtype=np.int64).copy()
         self.nb_start = np.asarray(d["nb_start"], dtype=np.int64).copy()
