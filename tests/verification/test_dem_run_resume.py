@@ -52,6 +52,7 @@ def test_dem_run_outputs(tmp_path):
               "kinetic_energy", "wall_shear_stress_top"):
         assert k in ds
     assert ds["y_over_h"].size == 5
+    assert ds["particle_x"].size == small_case().to_params().n_particles
     assert "QUICK PRESET" in ds.attrs["preset_note"]
     assert "sphere mass" in ds.attrs["mass_convention"]
     assert ds.attrs["stiffness_number"] == 1000.0

@@ -154,9 +154,11 @@ class ShearCellModel:
         self._problem = None
 
 
-def profiles_dataset(res, U_w, h, series=None, attrs=None):
+def profiles_dataset(res, U_w, h, series=None, attrs=None, system=None):
     """The profile Dataset (coordinate ``y_over_h``) from ``ProfileAccumulator.result()``-like
-    data, with optional time series; shared by the runner and ``import-lammps``."""
+    data, with optional time series and a final particle snapshot (``particle_x`` ...,
+    dimension ``particle``, by particle id) of ``system``; shared by the runner and
+    ``import-lammps``."""
     import xarray as xr
 
     y = np.asarray(res["y"]) / h
@@ -180,6 +182,13 @@ def profiles_dataset(res, U_w, h, series=None, attrs=None):
             if k in series:
                 data[k] = ("time", np.asarray(series[k]),
                            {"units": su.get(k, "N/m (2D: force on the wall per unit length)")})
+    if system is not None:
+        L = system.box.L
+        snap = {"particle_x": (system.field("x") % L, "m"), "particle_y": (system.field("y"), "m"),
+                "particle_vx": (system.field("vx"), "m/s"), "particle_vy": (system.field("vy"), "m/s"),
+                "particle_omega": (system.field("omega"), "rad/s"), "particle_r": (system.field("radius"), "m")}
+        for k, (v, unit) in snap.items():
+            data[k] = ("particle", v, {"units": unit, "long_name": f"{k[9:]} at the end of the run"})
     return xr.Dataset(data, coords=coords, attrs=dict(attrs or {}))
 
 
@@ -298,4 +307,5 @@ def run_case(case, options):
     sim.run()
     res = model.profiles.result()
     series = {k: np.asarray(v) for k, v in model.series.items()}
-    return profiles_dataset(res, model.params.U_w, model.params.h, series, _run_attrs(case, model))
+    return profiles_dataset(res, model.params.U_w, model.params.h, series, _run_attrs(case, model),
+                            system=model.system)
