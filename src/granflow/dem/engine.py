@@ -16,7 +16,8 @@ plane every step, and the Coulomb cap mu |F_n| uses the total (spring + dashpot)
 Walls are the planes y = 0 and y = Ly moving in x at ``U_lo`` and ``U_hi``, of infinite mass.
 
 A whole batch of steps (with any neighbour rebuilds) runs inside one compiled call, so no
-Python runs in the step loop. Kernels take the law and geometry as small float64 arrays rather
+Python runs in the step loop. ``run_steps`` is the serial kernel (the fastest on one core);
+``run_steps_threaded`` spreads each step over numba threads in two race-free passes. Kernels take the law and geometry as small float64 arrays rather
 than closing over them, so one cached compilation serves every case.
 """
 from __future__ import annotations
