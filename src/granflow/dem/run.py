@@ -298,9 +298,11 @@ def run_case(case, options):
                      checkpoint_schedule=WallTimeInterval(case.run.checkpoint_wall_s),
                      meta={"case_hash": case_hash(case)}, progress=not options.quiet,
                      description="DEM shear cell")
-    if options.resume:
-        sim.resume()
+    resumed = sim.resume() if options.resume else False
     if not options.quiet:
+        if options.resume:
+            print(f"resumed at step {model.iteration}" if resumed else
+                  f"no checkpoint in {options.checkpoint_dir}: starting from the beginning", file=sys.stderr)
         print(_cost_line(model), file=sys.stderr)
         if case.run.preset == "quick":
             print(_run_attrs(case, model)["preset_note"], file=sys.stderr)
