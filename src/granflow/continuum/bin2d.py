@@ -104,7 +104,9 @@ def five_point(a_p, a_w, a_e, a_s, a_n):
 
 
 def _solve(a, b):
-    return spla.spsolve(a, b.ravel()).reshape(b.shape)
+    # minimum-degree ordering on A^T + A: the fastest SuperLU ordering for these 5-point
+    # matrices (measured against COLAMD, NATURAL and a LAPACK band solver)
+    return spla.spsolve(a, b.ravel(), permc_spec="MMD_AT_PLUS_A").reshape(b.shape)
 
 
 def _harmonic(*vals):
@@ -656,10 +658,20 @@ class BinModel:
         return None
 
     def _outflow_rule(self, u, v):
-        """No re-entry through the outflow boundary and the open top."""
+        """No re-entry through the outflow boundary and the open top; a bed surface only rises.
+
+        A v-face under an empty cell carries solids only upward (its donor cell for a downward
+        flux is empty). A downward velocity there is the free fall of nothing; read into the
+        surface cell's strain rate it is a large spurious compression that heats the surface
+        and keeps it boiling. So those faces keep v >= 0: the surface can rise into the empty
+        cell (a dilating bed) and falls by the downward flow through the faces below it.
+        """
         v[0] = np.minimum(v[0], 0.0)
         v[-1] = np.maximum(v[-1], 0.0)
         v[self.v_wall] = 0.0
+        lid = np.zeros(v.shape, dtype=bool)
+        lid[1:-1] = self._eps_mask[1:] < self.num.eps_dilute
+        v[lid] = np.maximum(v[lid], 0.0)
 
     def _cfl_dt(self):
         gr = self.grid

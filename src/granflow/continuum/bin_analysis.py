@@ -85,3 +85,32 @@ def detect_plateau(t, w, min_duration, tol, window):
 def beverloo_c(w, rho_b, d_o, g=9.81):
     """Beverloo's constant from W per unit depth: C = W / (rho_B g^0.5 D_o^1.5) (paper eq 23 / H)."""
     return np.asarray(w) / (rho_b * np.sqrt(g) * np.asarray(d_o) ** 1.5)
+
+
+def checkerboard_ratio(eps, eps_dense=0.5):
+    """Grid-scale (2-dx) content of eps in the dense bed, relative to its mean [-].
+
+    r = eps - S eps, with S the 3x3 binomial smoother ([1,2,1] x [1,2,1] / 16), over cells
+    whose 5x5 neighbourhood holds more than ``eps_dense`` everywhere (the bed two cells below
+    its surface, away from the orifice and the channel). S removes the checkerboard (-1)^(i+j) and the
+    one-directional modes (-1)^i, (-1)^j entirely, so r keeps their full amplitude, while a
+    smooth field leaves only -(dx^2 eps_xx + dy^2 eps_yy)/4. Returns max|r| / mean(eps).
+    """
+    e = np.asarray(eps, dtype=float)
+    if e.shape[0] < 3 or e.shape[1] < 3:
+        return 0.0
+    c = e[1:-1, 1:-1]
+    edges = e[:-2, 1:-1] + e[2:, 1:-1] + e[1:-1, :-2] + e[1:-1, 2:]
+    corners = e[:-2, :-2] + e[:-2, 2:] + e[2:, :-2] + e[2:, 2:]
+    smooth = (4.0 * c + 2.0 * edges + corners) / 16.0
+    # cells with solids above eps_dense over a 5 x 5 neighbourhood: two cells clear of the bed
+    # surface, whose curvature (eps falls from ~0.58 to 0 over two cells) is no flutter
+    dense = np.pad(e > eps_dense, 1, constant_values=False)
+    ok = np.ones(c.shape, dtype=bool)
+    ny, nx = c.shape
+    for dj in range(5):
+        for di in range(5):
+            ok &= dense[dj:dj + ny, di:di + nx]
+    if not ok.any():
+        return 0.0
+    return float(np.max(np.abs(c - smooth)[ok]) / np.mean(c[ok]))

@@ -1,0 +1,47 @@
+"""A bed at rest on a closed bottom with frictionless side walls holds still, and the vertical
+normal stress at its bottom balances the weight above it (issue 5)."""
+import numpy as np
+import pytest
+
+from granflow.continuum.bin2d import BinModel
+from granflow.io.case import load_case
+
+#: closed bottom (orifice 0), Johnson-Jackson walls with phi = 0 and delta_w = 0: no wall shear
+REST = ["numerics.dx=0.01", "numerics.dy=0.01", "geometry.orifice=0.0", "geometry.height=0.2",
+        "geometry.fill_height=0.1", "geometry.extension=0.0", "wall.phi=0.0", "wall.delta_w_deg=0.0"]
+
+
+def _settle(name, t_end):
+    m = BinModel(load_case(f"cases/{name}.toml", REST))
+    m0 = m.mass()
+    while m.time < t_end:
+        m.step()
+    return m, m0
+
+
+@pytest.mark.parametrize("name, t_end", [
+    ("bin_ss", 0.5),
+    pytest.param("bin_sro", 0.5, marks=pytest.mark.slow),
+])
+def test_bin_bed_at_rest_holds_still_and_carries_its_weight(name, t_end):
+    m, m0 = _settle(name, t_end)
+    gr = m.grid
+    # the bed was filled at eps 0.6, below what carries its weight, so it first settled; by
+    # now it must be still
+    eps_f = 0.5 * (m.eps[1:] + m.eps[:-1])
+    assert np.abs(m.v[1:-1][eps_f > 0.3]).max() < 1e-5
+    assert np.abs(m.u[:, 1:-1]).max() < 1e-5
+    assert m.mass() == pytest.approx(m0, rel=1e-12)   # closed: nothing left
+    # sigma_yy at the bottom cell centre against the weight of what lies above that centre:
+    # half the bottom cell plus every cell above it, per unit area, column by column
+    p0 = m.pressure()[0]
+    rho_g_dy = m.rho_s * m.g * gr.dy
+    weight = rho_g_dy * (0.5 * m.eps[0] + m.eps[1:].sum(axis=0))
+    top = int(np.max(np.flatnonzero(m.eps[:, 0] > m.num.eps_dilute)))
+    # the upper half of the partly filled surface cell rests on the face above it, which only
+    # lets a surface rise (BinModel._outflow_rule), so the bed below carries all but that half
+    surface_half = 0.5 * rho_g_dy * m.eps[top]
+    assert np.allclose(p0, weight - surface_half, rtol=1e-3)
+    assert np.all(np.abs(p0 / weight - 1.0) < 0.5 * m.eps[top] / m.eps[:top].sum(axis=0) + 1e-3)
+    # the columns are alike: frictionless walls, nothing to tell them apart
+    assert np.ptp(p0) < 1e-3 * p0.mean()
