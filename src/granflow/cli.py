@@ -49,11 +49,8 @@ def _closure_state(args):
     try:
         return ClosureState(**given)
     except ValidationError as exc:
-        flag_of = {field: flag for flag, (field, _, _) in _STATE_FLAGS.items()}
-        text = format_validation_error(exc)
-        for field, flag in flag_of.items():
-            text = text.replace(f"{field}: value", f"{flag}: value")
-        raise InputError(text) from None
+        flags = {field: flag for flag, (field, _, _) in _STATE_FLAGS.items()}
+        raise InputError(format_validation_error(exc, names=flags)) from None
 
 
 def _cmd_closures(args) -> int:

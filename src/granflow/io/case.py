@@ -184,11 +184,15 @@ def apply_overrides(data: dict, overrides: list[str] | tuple[str, ...]) -> dict:
     return data
 
 
-def format_validation_error(exc: ValidationError, prefix: str = "") -> str:
-    """One line per problem: ``field a.b: value X: what is allowed``, joined by '; '."""
+def format_validation_error(exc: ValidationError, prefix: str = "", names: dict | None = None) -> str:
+    """One line per problem: ``field a.b: value X: what is allowed``, joined by '; '.
+
+    ``names`` maps a field's dotted location to the name the user typed (e.g. a CLI flag).
+    """
     parts = []
     for err in exc.errors():
         loc = ".".join(str(p) for p in err["loc"])
+        loc = (names or {}).get(loc, loc)
         msg = err["msg"].removeprefix("Value error, ")
         if err["type"] == "extra_forbidden":
             parts.append(f"{prefix}{loc}: unknown key (value {err['input']!r})")
