@@ -122,7 +122,8 @@ def main(argv=None):
     ncores = os.cpu_count() or 1
     core_counts = [1] + ([ncores] if ncores > 1 else [])
     lines = []
-    stamp = f"{dt.date.today().isoformat()}, {platform.machine()}, nproc {ncores}"
+    stamp = (f"{dt.datetime.now(dt.timezone.utc).strftime('%Y-%m-%d %H:%M')} UTC | "
+             f"{platform.machine()}, nproc {ncores}")
     command = "python benchmarks/dem_vs_lammps.py " + " ".join(argv if argv is not None else sys.argv[1:])
     for s, pp, steps, tag in ((small, p, args.steps, "small"), (big, pbig, args.steps // 4, "big")):
         for c in core_counts:
@@ -136,9 +137,9 @@ def main(argv=None):
                     f"LAMMPS {lm / 1e6:.1f} M particle-steps/s, ratio {g / lm:.2f}")
             print(line, flush=True)
             how = "numba threads" if c > 1 else "serial kernel"
-            lines.append(f"- {line} ({stamp}; {n_steps} steps from the same developed state, paper "
+            lines.append(f"{line} | {stamp} | {n_steps} steps from the same developed state, paper "
                          f"stiffness, best of {args.repeats}; granflow {how}, LAMMPS "
-                         f"{'mpirun -np ' + str(c) if c > 1 else 'lmp serial'}; `{command.strip()}`)")
+                         f"{'mpirun -np ' + str(c) if c > 1 else 'lmp serial'} | `{command.strip()}`")
     if not args.no_append:
         with RESULTS.open("a") as fh:
             fh.write("\n".join(lines) + "\n")
