@@ -1,7 +1,6 @@
 """granflow dem export-lammps / import-lammps: files written, bad input refused (exit 2), and
 dumps imported give the same profiles as granflow's own measurement of the same snapshots."""
 import numpy as np
-import pytest
 
 from granflow.cli import main
 from granflow.dem import engine as E

@@ -3,7 +3,6 @@ and the tangential history surviving neighbour rebuilds."""
 import math
 
 import numpy as np
-import pytest
 
 from granflow.dem import Box, DEMSystem, HookeHistory
 

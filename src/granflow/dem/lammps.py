@@ -14,7 +14,6 @@ gives the same particles.
 from __future__ import annotations
 
 import io
-import math
 
 import numpy as np
 
