@@ -55,7 +55,8 @@ def _cmd_export(args) -> int:
     out = Path(args.directory)
     data_name = f"data.{case.name}"
     if args.steps is None:
-        script = input_script(params, data_name, model.total_steps, dump_every=model.sample_every,
+        # the case's stiffness throughout (a softer development phase, if any, is not exported)
+        script = input_script(params, data_name, model.main_steps, dump_every=model.sample_every,
                               dump_start=model.settle_steps, dump_name=f"dump.{case.name}")
     else:
         script = input_script(params, data_name, args.steps)

@@ -85,3 +85,39 @@ def test_dem_nan_stops_the_run_with_last_good_state(tmp_path):
     with pytest.raises(RunAborted, match="non-finite"):
         sim.run()
     assert (tmp_path / "last_good.npz").exists()
+
+
+DEVELOP = ["geometry.h_over_d=10", "geometry.L_over_d=10", "geometry.nu=0.65",
+           "run.develop_strain=0.3", "run.settle_strain=0.1", "run.average_strain=0.1", "run.n_bins=5",
+           "run.n_blocks=2", "run.samples_per_block=3", "run.series_strain=0.05", "numerics.batch_steps=3000"]
+
+
+def test_dem_develop_phase_switch_and_resume(tmp_path):
+    """A softer development phase hands over to the case's stiffness (dt and law switch, clock
+    continuous), and a run resumed from a checkpoint in either phase ends bit for bit alike."""
+    case = granflow.load_case("cases/couette_dem.toml", DEVELOP)
+    a = _make_model(case)
+    assert a.system.dt > case.to_params().dt  # starts soft
+    Simulation(a, stop_iteration=a.total_steps).run()
+    assert a.phase == 1 and a.system.dt == case.to_params().dt
+    t = np.asarray(a.series["time"])
+    assert np.all(np.diff(t) > 0)
+    assert a.time == a.average_to_time
+    meta = {"case_hash": case_hash(case)}
+    for stop in (a.develop_steps // 2 + 3, a.develop_steps + a.main_steps // 3 + 5):
+        d = tmp_path / str(stop)
+        b = _make_model(case)
+        Simulation(b, stop_iteration=stop, checkpoint_dir=d, meta=meta,
+                   checkpoint_schedule=IterationInterval(10**9)).run()
+        c = _make_model(case)
+        sim = Simulation(c, stop_iteration=c.total_steps, checkpoint_dir=d, meta=meta,
+                         checkpoint_schedule=IterationInterval(10**9))
+        assert sim.resume()
+        sim.run()
+        assert c.iteration == a.iteration
+        for k in ("P", "H"):
+            assert np.array_equal(getattr(a.system, k), getattr(c.system, k)), (stop, k)
+        for k in a.series:
+            assert np.array_equal(a.series[k], c.series[k]), (stop, k)
+        ra, rc = a.profiles.result(), c.profiles.result()
+        assert np.array_equal(ra["theta"], rc["theta"])

@@ -47,19 +47,41 @@ class ShearCellModel:
         Strain between time-series records.
     batch_steps : int
         Most steps per compiled call.
+    develop_params : ShearCellParams, optional
+        A softer version of the cell run first for ``develop_strain`` strain units (cheap: the
+        time step grows as k^-1/2); then the particles (positions, velocities, spins) carry on
+        at ``params``, with the contact history reset, for settle and averaging. Only the
+        transient is shortened: the averaged part is all at ``params``.
+    develop_strain : float
+        Strain units of the development phase (0: none).
     """
 
     def __init__(self, params: ShearCellParams, settle_strain=250.0, average_strain=500.0,
                  n_bins=40, n_blocks=20, samples_per_block=50, series_strain=1.0,
-                 batch_steps=2000, system: DEMSystem | None = None):
+                 batch_steps=2000, system: DEMSystem | None = None,
+                 develop_params: ShearCellParams | None = None, develop_strain=0.0):
         self.params = params
-        self.system = system if system is not None else shear_cell(params)
         dt = params.dt
         t_strain = 1.0 / params.strain_rate
+        self.develop_params = develop_params if develop_strain > 0 else None
+        if self.develop_params is not None:
+            dev = self.develop_params
+            self.develop_steps = int(math.ceil(develop_strain * t_strain / dev.dt))
+            self.dev_series_every = max(1, int(round(series_strain * t_strain / dev.dt)))
+            self.phase = 0
+        else:
+            self.develop_steps = 0
+            self.phase = 1
+        self._time_offset = 0.0
+        if system is not None:
+            self.system = system
+        else:
+            self.system = shear_cell(self.develop_params if self.phase == 0 else params)
         self.settle_steps = int(math.ceil(settle_strain * t_strain / dt))
         n_samples = n_blocks * samples_per_block
         self.sample_every = max(1, int(round(average_strain * t_strain / dt / n_samples)))
-        self.total_steps = self.settle_steps + self.sample_every * n_samples
+        self.main_steps = self.settle_steps + self.sample_every * n_samples
+        self.total_steps = self.develop_steps + self.main_steps
         self.series_every = max(1, int(round(series_strain * t_strain / dt)))
         self.batch_steps = int(batch_steps)
         self.profiles = ProfileAccumulator(params.L, params.h, n_bins, samples_per_block)
@@ -71,22 +93,66 @@ class ShearCellModel:
     # ---- protocol
     @property
     def time(self):
-        return self.system.time
+        return self._time_offset + self.system.time
 
     @property
     def iteration(self):
-        return self.system.step_count
+        return self.system.step_count + (self.develop_steps if self.phase == 1 else 0)
+
+    @property
+    def develop_time(self):
+        return self.develop_steps * self.develop_params.dt if self.develop_params else 0.0
+
+    @property
+    def average_from_time(self):
+        return self.develop_time + self.settle_steps * self.params.dt
+
+    @property
+    def average_to_time(self):
+        return self.develop_time + self.main_steps * self.params.dt
 
     def _next_event(self, s):
         nxt = [(s // self.series_every + 1) * self.series_every,
-               (s // self.batch_steps + 1) * self.batch_steps, self.total_steps]
+               (s // self.batch_steps + 1) * self.batch_steps, self.main_steps]
         if s < self.settle_steps + self.sample_every:
             nxt.append(self.settle_steps + self.sample_every)
         else:
             nxt.append(self.settle_steps + ((s - self.settle_steps) // self.sample_every + 1) * self.sample_every)
         return min(n for n in nxt if n > s)
 
+    def _develop_step(self):
+        sys_ = self.system
+        s = sys_.step_count
+        target = min((s // self.dev_series_every + 1) * self.dev_series_every,
+                     (s // self.batch_steps + 1) * self.batch_steps, self.develop_steps)
+        t0 = _time.perf_counter()
+        try:
+            sys_.run(target - s)
+        except FloatingPointError as exc:
+            self._problem = str(exc)
+            return
+        self._wall += _time.perf_counter() - t0
+        self._psteps += (target - s) * sys_.n
+        s = sys_.step_count
+        if s % self.dev_series_every == 0 or s == self.develop_steps:
+            self._record_series()
+        if s == self.develop_steps:
+            self._switch_to_case_stiffness()
+
+    def _switch_to_case_stiffness(self):
+        old = self.system
+        p = self.params
+        f = {k: old.field(k) for k in ("x", "y", "vx", "vy", "omega", "radius", "mass")}
+        new = DEMSystem(f["x"], f["y"], f["vx"], f["vy"], f["omega"], f["radius"], f["mass"], old.box,
+                        p.law, p.dt, p.skin_over_d * p.d, inertia=p.inertia, threads=old.threads)
+        self._time_offset = self.develop_time
+        self.system = new
+        self.phase = 1
+
     def step(self):
+        if self.phase == 0:
+            self._develop_step()
+            return
         sys_ = self.system
         s = sys_.step_count
         target = self._next_event(s)
@@ -112,7 +178,7 @@ class ShearCellModel:
         L = self.params.L
         et, er = sys_.kinetic_energy()
         rec = {
-            "time": sys_.time, "strain": sys_.time * self.params.strain_rate,
+            "time": self.time, "strain": self.time * self.params.strain_rate,
             "kinetic_energy": et + er, "rotational_energy": er,
             # forces on the walls from the particles per unit wall length [N/m], averaged over
             # the steps since the last record; normal positive when the bed pushes the wall out
@@ -135,7 +201,7 @@ class ShearCellModel:
 
     def diagnostics(self):
         return {"particle_steps_per_s": self._psteps / self._wall if self._wall > 0 else 0.0,
-                "strain": self.system.time * self.params.strain_rate}
+                "strain": self.time * self.params.strain_rate}
 
     def progress_text(self):
         d = self.diagnostics()
@@ -145,12 +211,16 @@ class ShearCellModel:
         st = {f"sys_{k}": v for k, v in self.system.state_dict().items()}
         st.update({f"prof_{k}": v for k, v in self.profiles.state_dict().items()})
         st.update({f"series_{k}": np.array(v, dtype=np.float64) for k, v in self.series.items()})
+        st["model_phase"] = np.int64(self.phase)
+        st["model_time_offset"] = np.float64(self._time_offset)
         return st
 
     def load_state(self, st):
         self.system = DEMSystem.from_state_dict({k[4:]: v for k, v in st.items() if k.startswith("sys_")})
         self.profiles.load_state_dict({k[5:]: v for k, v in st.items() if k.startswith("prof_")})
         self.series = {k: [float(x) for x in np.asarray(st[f"series_{k}"])] for k in self.series}
+        self.phase = int(st["model_phase"])
+        self._time_offset = float(st["model_time_offset"])
         self._problem = None
 
 
@@ -211,7 +281,8 @@ def _cost_line(model: ShearCellModel):
     p = model.params
     work = model.total_steps * p.n_particles
     return (f"DEM shear cell: {p.n_particles} disks, dt = {p.dt:.4g} s (t_c/{p.dt_over_tc:g}), "
-            f"{model.total_steps} steps ({model.total_steps * p.dt:.3g} s simulated), "
+            f"{model.total_steps} steps ({model.average_to_time:.3g} s simulated"
+            f"{', the first ' + str(model.develop_steps) + ' softer' if model.develop_steps else ''}), "
             f"~{work / _ASSUMED_SPEED / 60:.1f} min at {_ASSUMED_SPEED / 1e6:.0f} M particle-steps/s")
 
 
@@ -263,12 +334,17 @@ def _run_attrs(case, model: ShearCellModel):
         "L": p.L, "d": p.d, "n_particles": p.n_particles, "dt": p.dt, "t_c": p.t_c,
         "mass": p.mass, "inertia": p.inertia, "contact_law": "hooke_history (LAMMPS gran/hooke/history)",
         "theta_definition": THETA_DEFINITION,
-        "average_from_time": model.settle_steps * p.dt, "average_to_time": model.total_steps * p.dt,
-        "average_from_strain": model.settle_steps * p.dt * p.strain_rate,
-        "average_to_strain": model.total_steps * p.dt * p.strain_rate,
+        "average_from_time": model.average_from_time, "average_to_time": model.average_to_time,
+        "average_from_strain": model.average_from_time * p.strain_rate,
+        "average_to_strain": model.average_to_time * p.strain_rate,
+        "develop_note": (f"first {case.run.develop_strain:g} strain units at the softer stiffness "
+                         f"number {model.develop_params.stiffness_number:.4g} (dt "
+                         f"{model.develop_params.dt:.4g} s), then the case's stiffness with the "
+                         f"contact history reset; settle and averaging all at the case's stiffness"
+                         if model.develop_params is not None else "none"),
         "wall_velocities": "y = 0 wall at -U_w, y = h wall at +U_w (x direction)",
     })
-    attrs.update(_steady_evidence(model.series, model.settle_steps * p.dt))
+    attrs.update(_steady_evidence(model.series, model.average_from_time))
     return attrs
 
 
@@ -276,10 +352,17 @@ def _make_model(case):
     from granflow.errors import InputError
 
     r = case.run
-    model = ShearCellModel(case.to_params(), settle_strain=r.settle_strain,
+    params = case.to_params()
+    dev = None
+    if r.develop_strain > 0:
+        from granflow.dem.cases import quick_preset
+
+        dev = quick_preset(params, r.develop_stiffness)
+    model = ShearCellModel(params, settle_strain=r.settle_strain,
                            average_strain=r.average_strain, n_bins=r.n_bins, n_blocks=r.n_blocks,
                            samples_per_block=r.samples_per_block, series_strain=r.series_strain,
-                           batch_steps=case.numerics.batch_steps)
+                           batch_steps=case.numerics.batch_steps, develop_params=dev,
+                           develop_strain=r.develop_strain)
     try:
         model.system.threads = case.numerics.threads
     except ValueError as exc:

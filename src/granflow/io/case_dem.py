@@ -51,6 +51,9 @@ class DEMRun(Frozen):
     preset: Literal["paper", "quick"] = Field(
         "paper", description="paper: the case's k/m; quick: k/m lowered to quick_stiffness (U_w/d)^2")
     quick_stiffness: float = Field(1.0e3, ge=1.0e3, description="k/(m (U_w/d)^2) of the quick preset [-]")
+    develop_strain: float = Field(
+        0.0, ge=0.0, description="strain run first at develop_stiffness (cheap transient), then the case's k [-]")
+    develop_stiffness: float = Field(1.0e3, ge=1.0e3, description="k/(m (U_w/d)^2) of the development phase [-]")
     settle_strain: float = Field(250.0, ge=0.0, description="strain before averaging starts [-]")
     average_strain: float = Field(500.0, gt=0.0, description="strain averaged over [-]")
     n_bins: int = Field(40, ge=1, le=10000, description="bins across the gap [-]")
@@ -79,6 +82,11 @@ class CouetteDEMCase(Frozen):
                 f"run.quick_stiffness = {self.run.quick_stiffness!r}: the quick preset must not be stiffer "
                 f"than contact.k_n_over_m = {self.contact.k_n_over_m!r} (at most "
                 f"{self.contact.k_n_over_m / (self.geometry.U_w / self.particles.d) ** 2!r})")
+        dev_k = self.run.develop_stiffness * (self.geometry.U_w / self.particles.d) ** 2
+        if self.run.develop_strain > 0 and dev_k > self.to_params().k_n_over_m:
+            raise ValueError(
+                f"run.develop_stiffness = {self.run.develop_stiffness!r}: the development phase must not be "
+                f"stiffer than the run itself (stiffness number {self.to_params().stiffness_number!r})")
         return self
 
     def quick_k_over_m(self) -> float:
