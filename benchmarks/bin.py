@@ -1,0 +1,76 @@
+"""Benchmark: wall seconds per simulated second of the bin discharge at about 8000 cells, both
+models, beside OpenFOAM's figure for this bin on this machine class. Appends to RESULTS.md.
+
+    .venv/bin/python benchmarks/bin.py [--t-sim 0.1] [--orifice 0.014]
+
+Each model runs the shipped case at its default grid (dx = 2 mm, dy = 5 mm: 40 x 205 = 8200
+cells with the 2.5 cm free-fall channel) from the initial fill for ``--t-sim`` simulated
+seconds; the figure is wall time / simulated time over the part after the first
+``--warmup`` simulated seconds (the start, with the fill still compacting, takes small steps).
+
+The peer's figure, 440-1700 s of wall time per simulated second for OpenFOAM v1912
+twoPhaseEulerFoam on this bin (4000-8000 cells, serial, 41-85 ms per step, and it never
+reached a steady discharge), is QUOTED from NUMERICS.md section 6, not re-run here: OpenFOAM
+is not installed on this machine.
+"""
+from __future__ import annotations
+
+import argparse
+import datetime as dt
+import os
+import platform
+import sys
+import time
+from pathlib import Path
+
+from granflow.continuum.bin2d import BinModel
+from granflow.io.case import load_case
+
+HERE = Path(__file__).resolve().parent
+CASES = {"S-S": "cases/bin_ss.toml", "S-R-O": "cases/bin_sro.toml"}
+OPENFOAM = (440.0, 1700.0)  # [s wall per s simulated], NUMERICS.md section 6 (quoted)
+
+
+def measure(path, orifice, t_sim, warmup):
+    case = load_case(HERE.parent / path, [f"geometry.orifice={orifice}"])
+    m = BinModel(case)
+    while m.time < warmup:
+        m.step()
+    t0, s0, it0, rej0 = time.perf_counter(), m.time, m.iteration, m.rejections
+    while m.time < warmup + t_sim:
+        m.step()
+    wall = time.perf_counter() - t0
+    sim = m.time - s0
+    return m, wall / sim, m.iteration - it0, m.rejections - rej0, sim
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--t-sim", type=float, default=0.1, help="simulated seconds timed [s]")
+    ap.add_argument("--warmup", type=float, default=0.05, help="simulated seconds before timing [s]")
+    ap.add_argument("--orifice", type=float, default=0.014, help="orifice width [m]")
+    ap.add_argument("--no-append", action="store_true")
+    args = ap.parse_args(argv)
+    stamp = dt.datetime.now(dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
+    machine = f"{platform.machine()}, nproc {os.cpu_count()}"
+    cmd = "`.venv/bin/python benchmarks/bin.py " + " ".join(argv if argv is not None else sys.argv[1:]) + "`"
+    lines = []
+    for label, path in CASES.items():
+        m, rate, steps, rej, sim = measure(path, args.orifice, args.t_sim, args.warmup)
+        cells = m.grid.nx * m.grid.ny
+        lo, hi = OPENFOAM
+        lines.append(
+            f"- Bin discharge {label}, {cells} cells, D_o = {100 * args.orifice:.1f} cm: granflow "
+            f"{rate:.0f} s wall per simulated s ({steps} steps, {rej} rejected, mean dt {sim / max(steps, 1):.1e} s, "
+            f"W = {m.w_now:.2f} kg/(s m) at t = {m.time:.3f} s), OpenFOAM twoPhaseEulerFoam {lo:.0f}-{hi:.0f} s "
+            f"(QUOTED from NUMERICS.md section 6, not re-run: not installed here; it never reached a plateau), "
+            f"ratio {lo / rate:.2f}-{hi / rate:.2f} | {stamp} | {machine} | timed t = {args.warmup}-{args.warmup + args.t_sim} s, "
+            f"serial SuperLU | {cmd}")
+        print(lines[-1], flush=True)
+    if not args.no_append:
+        with open(HERE / "RESULTS.md", "a") as fh:
+            fh.write("\n".join(lines) + "\n")
+
+
+if __name__ == "__main__":
+    main()
