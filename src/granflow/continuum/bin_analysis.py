@@ -34,7 +34,8 @@ class Plateau(NamedTuple):
 
 def detect_plateau(t, w, min_duration, tol, window):
     """The longest time window over which W(t) is flat: the linear fit's relative change over
-    the window and the rms scatter about it are both below ``tol``.
+    the window, the rms scatter about it and every sample's deviation from the window's mean
+    are all below ``tol`` (relative to the mean).
 
     Parameters
     ----------
@@ -72,7 +73,16 @@ def detect_plateau(t, w, min_duration, tol, window):
     with np.errstate(divide="ignore", invalid="ignore"):
         drift = np.abs(slope) * dur / np.abs(mw)
         scatter = resid / np.abs(mw)
-    ok = (drift < tol) & (scatter < tol) & (mw > 0.0)
+    # every sample within tol of the window's mean: a window may not begin on the start-up ramp
+    run_max = np.full((n, n), -np.inf)
+    run_min = np.full((n, n), np.inf)
+    for a in range(n):
+        run_max[a, a:] = np.maximum.accumulate(w[a:])
+        run_min[a, a:] = np.minimum.accumulate(w[a:])
+    hi, lo = run_max[i, j - 1], run_min[i, j - 1]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        spread = np.maximum(hi - mw, mw - lo) / np.abs(mw)
+    ok = (drift < tol) & (scatter < tol) & (spread < tol) & (mw > 0.0)
     if not ok.any():
         return none
     k = np.flatnonzero(ok)[np.argmax(dur[ok])]

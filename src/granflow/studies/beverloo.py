@@ -103,12 +103,18 @@ def beverloo_study(out_dir="results", preset="quick", cap=None, scheduler=None, 
     entries = study_cases(preset, cap)
     paths = run_many([c for *_, c in entries], out_dir / "runs", scheduler=scheduler, progress=progress,
                      description="bin runs")
+    from granflow.continuum.bin_analysis import beverloo_c, detect_plateau
+
     rows = []
     for (model, d_o, case), path in zip(entries, paths):
         ds = read_dataset(path)
         a = ds.attrs
-        rows.append(dict(model=model, D_o=d_o, found=bool(a["plateau_found"]), W=a["W_plateau"], W_err=a["W_plateau_err"],
-                         t0=a["plateau_t_start"], t1=a["plateau_t_end"], C=a["C_beverloo"], eps_reached=a["eps_reached"],
+        # the plateau is detected here again from W(t), so cached runs follow the current detector
+        out = case.output
+        pl = detect_plateau(ds["time"].values, ds["W"].values, out.plateau_min, out.plateau_tol, out.w_window)
+        c_run = float(beverloo_c(pl.w_mean, a["rho_B"], a["orifice_width"], case.geometry.g)) if pl.found else math.nan
+        rows.append(dict(model=model, D_o=d_o, found=pl.found, W=pl.w_mean, W_err=pl.w_err,
+                         t0=pl.t_start, t1=pl.t_end, C=c_run, eps_reached=a["eps_reached"],
                          cap_time=a["cap_time"], wall=a.get("run_wall_time_s", a["wall_time"]), rho_B=a["rho_B"],
                          t=ds["time"].values, Wt=ds["W"].values))
     fits = {}

@@ -1,0 +1,100 @@
+"""Bin discharge helpers: discharge-rate window, plateau detection, checkerboard measure,
+Beverloo fit, grid and case checks. Expected values are built by hand in each test."""
+import math
+
+import numpy as np
+import pytest
+
+from granflow.continuum.bin2d import BinGrid, five_point
+from granflow.continuum.bin_analysis import beverloo_c, checkerboard_ratio, detect_plateau, windowed_rate
+from granflow.errors import InputError
+from granflow.io.case import load_case
+from granflow.studies.beverloo import fit_beverloo
+
+
+def test_windowed_rate_of_a_steady_outflow_is_its_rate():
+    t = np.linspace(0.0, 1.0, 101)
+    m = 7.5 * t                       # 7.5 kg/(s m) since t = 0
+    w = windowed_rate(t, m, 0.1)
+    assert np.all(np.isnan(w[t < 0.1 - 1e-9]))
+    assert np.allclose(w[t >= 0.1], 7.5)
+
+
+def test_plateau_found_after_a_ramp_and_not_in_a_rising_signal():
+    t = np.linspace(0.0, 2.0, 201)
+    w = np.where(t < 0.5, 20.0 * t, 10.0) + 0.05 * np.sin(37.0 * t)
+    pl = detect_plateau(t, w, min_duration=0.5, tol=0.05, window=0.1)
+    assert pl.found
+    assert 0.45 <= pl.t_start <= 0.6 and pl.t_end == pytest.approx(2.0)
+    assert pl.w_mean == pytest.approx(10.0, abs=0.02)
+    rising = detect_plateau(t, 1.0 + 5.0 * t, min_duration=0.5, tol=0.05, window=0.1)
+    # 1 + 5t changes by more than 5 % of its mean over any 0.5 s window
+    assert not rising.found
+
+
+def test_checkerboard_ratio_sees_a_2dx_mode_and_not_a_smooth_field():
+    j, i = np.indices((30, 12))
+    smooth = 0.6 - 0.002 * j + 0.001 * (i - 6) ** 2 / 36
+    assert checkerboard_ratio(smooth) < 1e-4
+    a = 0.01
+    for mode in ((-1.0) ** (i + j), (-1.0) ** i, (-1.0) ** j):
+        r = checkerboard_ratio(smooth + a * mode)
+        # the binomial smoother removes each 2-dx mode exactly, so r keeps amplitude a
+        assert r == pytest.approx(a / smooth[2:-2, 2:-2].mean(), rel=0.05)
+    empty_bed = np.zeros((10, 10))
+    assert checkerboard_ratio(empty_bed) == 0.0
+
+
+def test_fit_beverloo_recovers_c_and_the_exponent():
+    d = np.array([0.014, 0.016, 0.018, 0.020])
+    rho_b, c_true = 1500.0, 1.08
+    w = c_true * rho_b * math.sqrt(9.81) * d**1.5
+    c, c_ci, b, b_ci = fit_beverloo(d, w, rho_b)
+    assert c == pytest.approx(c_true, rel=1e-12)
+    assert b == pytest.approx(1.5, rel=1e-10)
+    assert beverloo_c(w, rho_b, d) == pytest.approx(np.full(4, c_true))
+    # W ~ D^1.9 gives exponent 1.9 (the paper's S-R-O value)
+    _, _, b19, _ = fit_beverloo(d, 3.0 * d**1.9, rho_b)
+    assert b19 == pytest.approx(1.9, rel=1e-10)
+
+
+def test_five_point_matches_a_dense_assembly():
+    rng = np.random.default_rng(1)
+    nr, nc = 4, 3
+    a_w, a_e, a_s, a_n = (rng.random((nr, nc)) for _ in range(4))
+    a_w[:, 0] = a_e[:, -1] = a_s[0] = a_n[-1] = 0.0
+    a_p = 5.0 + rng.random((nr, nc))
+    dense = np.zeros((nr * nc, nr * nc))
+    for j in range(nr):
+        for i in range(nc):
+            k = j * nc + i
+            dense[k, k] = a_p[j, i]
+            if i > 0:
+                dense[k, k - 1] = -a_w[j, i]
+            if i < nc - 1:
+                dense[k, k + 1] = -a_e[j, i]
+            if j > 0:
+                dense[k, k - nc] = -a_s[j, i]
+            if j < nr - 1:
+                dense[k, k + nc] = -a_n[j, i]
+    assert np.array_equal(five_point(a_p, a_w, a_e, a_s, a_n).toarray(), dense)
+
+
+@pytest.mark.parametrize("d_o, n_open, offset", [(0.014, 7, 0.001), (0.016, 8, 0.0), (0.0, 0, 0.0)])
+def test_orifice_is_centred_to_half_a_cell(d_o, n_open, offset):
+    case = load_case("cases/bin_ss.toml", [f"geometry.orifice={d_o}"])
+    gr = BinGrid.from_case(case)
+    assert (gr.nx, gr.ny) == (40, 205)           # 8 cm / 2 mm; (100 + 2.5) cm / 5 mm
+    assert int(gr.orifice.sum()) == n_open
+    assert gr.orifice_offset == pytest.approx(offset)
+
+
+@pytest.mark.parametrize("override, key", [
+    ("geometry.orifice=0.015", "geometry.orifice"),     # 7.5 cells of 2 mm
+    ("geometry.fill_eps=0.66", "geometry.fill_eps"),    # above eps_max = 0.65
+    ("numerics.dy=0.003", "numerics.dy"),               # does not divide 1 m
+    ("geometry.fill_height=1.2", "fill_height"),
+])
+def test_bin_case_refuses_impossible_values(override, key):
+    with pytest.raises(InputError, match=key):
+        load_case("cases/bin_ss.toml", [override])
