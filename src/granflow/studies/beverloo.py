@@ -47,19 +47,48 @@ def cases_dir() -> Path:
     return Path(__file__).resolve().parent.parent / "cases"
 
 
-def study_cases(preset="quick", cap=None):
-    """The cases of the study: (model, D_o, case), cap = optional mu_f_max [Pa s] for S-S."""
+#: grids of the convergence check (dx, dy) [m], coarse to fine, at D_o = 2 cm (a whole number of
+#: cells on each): the plateau W of S-S and S-R-O on three grids
+GRIDS = ((0.01, 0.02), (0.005, 0.01), (0.0025, 0.005))
+GRID_ORIFICE = 0.02
+
+
+def study_cases(preset="quick", cap=None, checks=None):
+    """The cases of the study as (model, D_o, case, role).
+
+    role "main": both models at the four orifices; "cap": S-S with mu_f <= cap [Pa s];
+    "fill": S-S at D_o = 1.6 cm with two thirds of the fill height (the plateau must not depend
+    on it); "grid": both models at D_o = 2 cm on the three grids of GRIDS. ``checks`` (default:
+    on for the full preset only) adds the fill and grid runs.
+    """
+    checks = (preset == "full") if checks is None else checks
+    base = PRESETS[preset]
     out = []
     for model, fname in MODELS.items():
         for d_o in ORIFICES:
-            sets = PRESETS[preset] + [f"geometry.orifice={d_o}", f"name=bin_{model.lower().replace('-', '')}_{round(d_o * 1000)}mm"]
-            out.append((model, d_o, load_case(cases_dir() / fname, sets)))
+            sets = base + [f"geometry.orifice={d_o}", f"name=bin_{_tag(model)}_{round(d_o * 1000)}mm"]
+            out.append((model, d_o, load_case(cases_dir() / fname, sets), "main"))
     if cap is not None:
         for d_o in ORIFICES:
-            sets = PRESETS[preset] + [f"geometry.orifice={d_o}", f"frictional.mu_f_max={cap}",
-                                      f"name=bin_ss_cap{cap:g}_{round(d_o * 1000)}mm"]
-            out.append((f"S-S cap {cap:g} Pa s", d_o, load_case(cases_dir() / MODELS["S-S"], sets)))
+            sets = base + [f"geometry.orifice={d_o}", f"frictional.mu_f_max={cap}",
+                           f"name=bin_ss_cap{cap:g}_{round(d_o * 1000)}mm"]
+            out.append((f"S-S cap {cap:g} Pa s", d_o, load_case(cases_dir() / MODELS["S-S"], sets), "cap"))
+    if checks:
+        ref = load_case(cases_dir() / MODELS["S-S"], base)
+        fill = round(2.0 / 3.0 * ref.geometry.fill_height, 4)
+        out.append(("S-S", 0.016, load_case(cases_dir() / MODELS["S-S"], base + [
+            "geometry.orifice=0.016", f"geometry.fill_height={fill}", f"name=bin_ss_16mm_fill{round(fill * 100)}cm"]), "fill"))
+        for model, fname in MODELS.items():
+            for dx, dy in GRIDS:
+                sets = base + [f"geometry.orifice={GRID_ORIFICE}", f"numerics.dx={dx}", f"numerics.dy={dy}",
+                               "geometry.extension=0.04",   # a whole number of cells on every grid
+                               f"name=bin_{_tag(model)}_20mm_dx{dx * 1000:g}mm_dy{dy * 1000:g}mm"]
+                out.append((model, GRID_ORIFICE, load_case(cases_dir() / fname, sets), "grid"))
     return out
+
+
+def _tag(model):
+    return model.lower().replace("-", "")
 
 
 def fit_beverloo(d_o, w, rho_b, g=9.81):
@@ -93,36 +122,38 @@ class BeverlooStudy:
     files: list
 
 
-def beverloo_study(out_dir="results", preset="quick", cap=None, scheduler=None, progress=True):
+def beverloo_study(out_dir="results", preset="quick", cap=None, scheduler=None, progress=True, checks=None):
     """Run (or reuse) every case, then write the figures and tables."""
     from granflow.io.netcdf import read_dataset
     from granflow.studies.runs import run_many
 
     out_dir = Path(out_dir) / "beverloo"
     out_dir.mkdir(parents=True, exist_ok=True)
-    entries = study_cases(preset, cap)
-    paths = run_many([c for *_, c in entries], out_dir / "runs", scheduler=scheduler, progress=progress,
+    entries = study_cases(preset, cap, checks)
+    paths = run_many([e[2] for e in entries], out_dir / "runs", scheduler=scheduler, progress=progress,
                      description="bin runs")
     from granflow.continuum.bin_analysis import beverloo_c, detect_plateau
 
     rows = []
-    for (model, d_o, case), path in zip(entries, paths):
+    for (model, d_o, case, role), path in zip(entries, paths):
         ds = read_dataset(path)
         a = ds.attrs
         # the plateau is detected here again from W(t), so cached runs follow the current detector
         out = case.output
         pl = detect_plateau(ds["time"].values, ds["W"].values, out.plateau_min, out.plateau_tol, out.w_window)
         c_run = float(beverloo_c(pl.w_mean, a["rho_B"], a["orifice_width"], case.geometry.g)) if pl.found else math.nan
-        rows.append(dict(model=model, D_o=d_o, found=pl.found, W=pl.w_mean, W_err=pl.w_err,
+        rows.append(dict(model=model, D_o=d_o, role=role, dx=case.numerics.dx, dy=case.numerics.dy,
+                         fill=case.geometry.fill_height, found=pl.found, W=pl.w_mean, W_err=pl.w_err,
                          t0=pl.t_start, t1=pl.t_end, C=c_run, eps_reached=a["eps_reached"],
-                         cap_time=a["cap_time"], wall=a.get("run_wall_time_s", a["wall_time"]), rho_B=a["rho_B"],
+                         cells=a["cells"], cap_time=a["cap_time"], wall=a.get("run_wall_time_s", a["wall_time"]), rho_B=a["rho_B"],
                          t=ds["time"].values, Wt=ds["W"].values))
     fits = {}
     for model in dict.fromkeys(r["model"] for r in rows):
-        rr = [r for r in rows if r["model"] == model and r["found"]]
+        rr = [r for r in rows if r["model"] == model and r["found"] and r["role"] in ("main", "cap")]
         if rr:
             fits[model] = fit_beverloo([r["D_o"] for r in rr], [r["W"] for r in rr], rr[0]["rho_B"])
-    files = [_fig1(rows, out_dir / "fig1_discharge.png", preset), _fig2(rows, fits, out_dir / "fig2_beverloo.png", preset)]
+    main = [r for r in rows if r["role"] in ("main", "cap")]
+    files = [_fig1(main, out_dir / "fig1_discharge.png", preset), _fig2(main, fits, out_dir / "fig2_beverloo.png", preset)]
     files += _tables(rows, fits, out_dir, preset, cap)
     return BeverlooStudy(out_dir, preset, rows, fits, files)
 
@@ -182,10 +213,10 @@ def _tables(rows, fits, out_dir, preset, cap):
     csv_path, md_path = out_dir / "beverloo.csv", out_dir / "beverloo.md"
     with open(csv_path, "w", newline="") as fh:
         wr = csv.writer(fh)
-        wr.writerow(["model", "D_o_m", "plateau_found", "W_kg_per_s_m", "W_stderr", "plateau_t0_s", "plateau_t1_s",
+        wr.writerow(["model", "role", "dx_m", "dy_m", "fill_m", "D_o_m", "plateau_found", "W_kg_per_s_m", "W_stderr", "plateau_t0_s", "plateau_t1_s",
                      "C_run", "eps_reached", "cap_active_s", "wall_s"])
         for r in rows:
-            wr.writerow([r["model"], r["D_o"], int(r["found"]), r["W"], r["W_err"], r["t0"], r["t1"], r["C"],
+            wr.writerow([r["model"], r["role"], r["dx"], r["dy"], r["fill"], r["D_o"], int(r["found"]), r["W"], r["W_err"], r["t0"], r["t1"], r["C"],
                          r["eps_reached"], r["cap_time"], r["wall"]])
         wr.writerow([])
         wr.writerow(["model", "C_fit", "C_ci95", "exponent", "exponent_ci95", "C_paper", "exponent_paper"])
@@ -202,7 +233,7 @@ def _tables(rows, fits, out_dir, preset, cap):
         lines.append(f"| {model} | {c:.3f} +- {c_ci:.3f} | {b:.2f} +- {b_ci:.2f} | {pc} | {pb} |")
     lines += ["", "| model | D_o [cm] | plateau | W [kg/(s m)] | window [s] | C | eps reached | wall [s] |",
               "|---|---|---|---|---|---|---|---|"]
-    for r in rows:
+    for r in (r for r in rows if r["role"] in ("main", "cap")):
         lines.append(f"| {r['model']} | {100 * r['D_o']:.1f} | {'yes' if r['found'] else 'NO'} | "
                      f"{r['W']:.2f} +- {r['W_err']:.2f} | {r['t0']:.2f}-{r['t1']:.2f} | {r['C']:.3f} | "
                      f"{r['eps_reached']:.4f} | {r['wall']:.0f} |")
@@ -215,5 +246,20 @@ def _tables(rows, fits, out_dir, preset, cap):
                 ratios.append((d_o, b[0]["W"] / a[0]["W"]))
         lines += ["", f"Viscosity cap mu_f_max = {cap:g} Pa s on S-S (paper: 10 Pa s about doubled W):"]
         lines += [f"- D_o = {100 * d:.1f} cm: W_capped / W = {q:.2f}" for d, q in ratios]
+    fill_rows = [r for r in rows if r["role"] == "fill"]
+    if fill_rows:
+        f = fill_rows[0]
+        ref = [r for r in rows if r["role"] == "main" and r["model"] == "S-S" and r["D_o"] == f["D_o"]]
+        lines += ["", "Fill-height check (S-S, D_o = 1.6 cm):"]
+        if ref:
+            lines.append(f"- fill {100 * ref[0]['fill']:.0f} cm: W = {ref[0]['W']:.2f} +- {ref[0]['W_err']:.2f}; "
+                         f"fill {100 * f['fill']:.0f} cm: W = {f['W']:.2f} +- {f['W_err']:.2f}; ratio {f['W'] / ref[0]['W']:.3f}")
+    grid_rows = [r for r in rows if r["role"] == "grid"]
+    if grid_rows:
+        lines += ["", f"Grid convergence of the plateau W at D_o = {100 * GRID_ORIFICE:.0f} cm:", "",
+                  "| model | dx [mm] | dy [mm] | cells | plateau | W [kg/(s m)] |", "|---|---|---|---|---|---|"]
+        for r in grid_rows:
+            lines.append(f"| {r['model']} | {1000 * r['dx']:g} | {1000 * r['dy']:g} | {r.get('cells', '')} | "
+                         f"{'yes' if r['found'] else 'NO'} | {r['W']:.2f} +- {r['W_err']:.2f} |")
     md_path.write_text("\n".join(lines) + "\n")
     return [csv_path, md_path]
