@@ -173,6 +173,8 @@ class BinModel:
         self.cap_cell_seconds = 0.0   # sum over steps of (cells with mu_f capped) * dt
         self.cap_time = 0.0           # simulated time with any cell capped
         self.n_capped = 0
+        self.fail_reason = ""         # why the last rejected step was rejected (diagnostics)
+        self._wall0 = _time.perf_counter()
         self.w_now = 0.0              # orifice mass flux of the last step [kg/(s m)]
         self.v_scale = float(np.sqrt(max(self.g, 1e-3) * grid.dy))
         out = case.output
@@ -796,7 +798,10 @@ class BinModel:
                 "dt": self.dt, "outer": self.last_outer}
 
     def progress_text(self) -> str:
-        return f"t={self.time:.3f} s dt={self.dt:.1e} W={self.w_now:.2f} kg/(s m) it={self.last_outer}"
+        wall = _time.perf_counter() - self._wall0
+        rate = self.time / wall if wall > 0 else 0.0
+        return (f"t={self.time:.3f} s ({rate:.2e} simulated s per wall s) dt={self.dt:.1e} "
+                f"W={self.w_now:.2f} kg/(s m) outer={self.last_outer}")
 
 
 # --------------------------------------------------------------------------- runner
