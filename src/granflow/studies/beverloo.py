@@ -10,7 +10,7 @@ Writes into ``out_dir``:
   exponent of a log-log fit W ~ D_o^b, with 95 % intervals, beside the paper's values.
 
 Presets. ``full``: the shipped cases (dx = 2 mm, dy = 5 mm, 1 m bin filled to 80 cm, 3 s).
-``quick``: dy = 1 cm, a 30 cm bin filled to 20 cm, 0.5 s, CFL 1 and a time step that grows
+``quick``: dy = 2 cm, a 30 cm bin filled to 20 cm, 0.4 s, CFL 1 and a time step that grows
 while the outer iterations converge within 12 (Beverloo's rate does not depend on the fill
 height, which the full preset checks with one run at another fill); ``tiny``:
 plumbing only. The quick and tiny presets say so in every output.
@@ -31,16 +31,16 @@ MODELS = {"S-S": "bin_ss.toml", "S-R-O": "bin_sro.toml"}
 PAPER = {"S-S": (1.08, 1.4), "S-R-O": (0.61, 1.9)}   # (C, exponent) from the paper's fig 2
 PRESETS = {
     "full": [],
-    "quick": ["numerics.dy=0.01", "geometry.height=0.3", "geometry.fill_height=0.2",
+    "quick": ["numerics.dy=0.02", "geometry.height=0.3", "geometry.fill_height=0.2",
               "geometry.extension=0.04", "numerics.cfl=1.0", "numerics.easy_outer=12",
-              "output.t_end=0.5", "output.plateau_min=0.2", "output.w_window=0.05"],
+              "output.t_end=0.4", "output.plateau_min=0.15", "output.w_window=0.04"],
     "tiny": ["numerics.dy=0.02", "geometry.height=0.2", "geometry.fill_height=0.14",
              "geometry.extension=0.04", "output.t_end=0.2", "output.plateau_min=0.05",
              "output.w_window=0.02"],
 }
 PRESET_NOTE = {
     "full": "full preset: the shipped cases (dx 2 mm, dy 5 mm, 1 m bin, 80 cm fill)",
-    "quick": "QUICK preset: dy = 1 cm, 30 cm bin filled to 20 cm, 0.5 s, CFL 1 -- not the paper's grid or fill",
+    "quick": "QUICK preset: dy = 2 cm, 30 cm bin filled to 20 cm, 0.4 s, CFL 1 -- not the paper's grid or fill",
     "tiny": "TINY preset: plumbing only, dy = 2 cm, 20 cm bin, 0.2 s -- no physics to read",
 }
 
