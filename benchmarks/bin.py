@@ -53,6 +53,7 @@ def main(argv=None):
     args = ap.parse_args(argv)
     stamp = dt.datetime.now(dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
     machine = f"{platform.machine()}, nproc {os.cpu_count()}"
+    load0 = os.getloadavg()[0]
     cmd = "`.venv/bin/python benchmarks/bin.py " + " ".join(argv if argv is not None else sys.argv[1:]) + "`"
     lines = []
     for label, path in CASES.items():
@@ -65,7 +66,7 @@ def main(argv=None):
             f"W = {m.w_now:.2f} kg/(s m) at t = {m.time:.3f} s), OpenFOAM twoPhaseEulerFoam {lo:.0f}-{hi:.0f} s "
             f"(QUOTED from NUMERICS.md section 6, not re-run: not installed here; it never reached a plateau), "
             f"ratio {lo / rate:.2f}-{hi / rate:.2f} | {stamp} | {machine} | timed t = {args.warmup}-{args.warmup + args.t_sim} s, "
-            f"serial SuperLU | {cmd}")
+            f"serial SuperLU, load average {load0:.1f} -> {os.getloadavg()[0]:.1f} (machine shared) | {cmd}")
         print(lines[-1], flush=True)
     if not args.no_append:
         with open(HERE / "RESULTS.md", "a") as fh:
