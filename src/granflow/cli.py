@@ -124,6 +124,12 @@ def _cmd_study(args) -> int:
         for path in study.files:
             print(path)
         return 0
+    if args.study == "paper":
+        from granflow.studies.paper import paper_study
+
+        cap = 10.0 if args.cap is None else args.cap
+        print(paper_study(args.output, args.preset, scheduler=args.scheduler, progress=not args.quiet, cap=cap))
+        return 0
     raise InputError(f"study {args.study!r}: not available in this version")
 
 
@@ -160,16 +166,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_run)
 
     p = sub.add_parser("study", help="regenerate a piece of the paper's evidence")
-    p.add_argument("study", choices=["couette", "beverloo"],
+    p.add_argument("study", choices=["couette", "beverloo", "paper"],
                    help="couette: DEM shear cell beside both continuum models (figs 3-4); "
-                        "beverloo: bin discharge, four orifices, both models (figs 1-2)")
+                        "beverloo: bin discharge, four orifices, both models (figs 1-2); "
+                        "paper: both, with the cap comparison and the specularity fit, and report.md")
     p.add_argument("-o", "--output", default="results", help="output folder (default: results)")
     p.add_argument("--preset", default="quick", choices=["quick", "full", "tiny"],
                    help="quick: minutes (softer DEM contacts, said in the outputs); full: the paper's case (hours); "
                         "tiny: seconds, plumbing only")
     p.add_argument("--fit-specularity", action="store_true", help="fit phi of each model to the DEM profiles")
     p.add_argument("--cap", type=float, default=None, metavar="PA_S",
-                   help="beverloo: also run S-S with mu_f capped at this value [Pa s] and report the ratio")
+                   help="beverloo: also run S-S with mu_f capped at this value [Pa s] and report the ratio "
+                        "(paper: default 10 Pa s = 100 poise, the paper's cap)")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS", help="an existing dask scheduler")
     p.add_argument("--quiet", action="store_true", help="no progress display")
     p.set_defaults(func=_cmd_study)

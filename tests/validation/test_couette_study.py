@@ -47,7 +47,7 @@ def test_specularity_fit_does_not_worsen_its_objective(study):
 
 def test_rerun_reuses_cached_runs(study, capsys):
     before = {p.name: p.stat().st_mtime_ns for p in (study.out_dir / "runs").glob("*.nc")}
-    assert main(["study", "couette", "--preset", "tiny", "-o", str(study.out_dir), "--quiet"]) == 0
+    assert main(["study", "couette", "--preset", "tiny", "-o", str(study.out_dir.parent), "--quiet"]) == 0
     after = {p.name: p.stat().st_mtime_ns for p in (study.out_dir / "runs").glob("*.nc")}
     assert before == after
 

@@ -166,13 +166,11 @@ class CouetteStudy:
 
 def couette_study(out_dir="results", preset="quick", fit_phi=False, scheduler=None, progress=True,
                   cache_dir=None) -> CouetteStudy:
-    """Run the study and write its figures and tables into ``out_dir``."""
-    import xarray as xr  # noqa: F401  (datasets below)
-
+    """Run the study and write its figures and tables into ``out_dir/couette``."""
     from granflow.io.netcdf import read_dataset
     from granflow.studies.runs import run_many
 
-    out_dir = Path(out_dir)
+    out_dir = Path(out_dir) / "couette"
     cache_dir = Path(cache_dir) if cache_dir else out_dir / "runs"
     dem_case, cont_cases = study_cases(preset)
     order = [dem_case, *cont_cases.values()]

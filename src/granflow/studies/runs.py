@@ -42,19 +42,21 @@ def run_many(cases, cache_dir, scheduler: str | None = None, progress: bool = Tr
              description: str = "runs") -> list[Path]:
     """Results of ``cases`` (in order), running the missing ones in parallel.
 
-    ``scheduler``: address of an existing dask scheduler; None starts a local cluster with one
-    single-threaded worker process per core (at most one per missing run). With a single
-    missing run, or none, no cluster is started.
+    ``cache_dir``: one folder for all, or a list with one folder per case (so that several
+    studies can send their runs out together). ``scheduler``: address of an existing dask
+    scheduler; None starts a local cluster with one single-threaded worker process per core
+    (at most one per missing run). With a single missing run, or none, no cluster is started.
     """
-    cache_dir = Path(cache_dir)
-    cache_dir.mkdir(parents=True, exist_ok=True)
-    paths = [cached_path(c, cache_dir) for c in cases]
-    missing = [c for c, p in zip(cases, paths) if not p.exists()]
+    dirs = [Path(d) for d in cache_dir] if isinstance(cache_dir, (list, tuple)) else [Path(cache_dir)] * len(cases)
+    for d in set(dirs):
+        d.mkdir(parents=True, exist_ok=True)
+    paths = [cached_path(c, d) for c, d in zip(cases, dirs)]
+    missing = [(c, d) for c, d, p in zip(cases, dirs, paths) if not p.exists()]
     if not missing:
         return paths
     if len(missing) == 1 and scheduler is None:
-        _with_progress([lambda: run_one(missing[0].model_dump(mode="json"), str(cache_dir))],
-                       progress, description)
+        (case, folder), = missing
+        _with_progress([lambda: run_one(case.model_dump(mode="json"), str(folder))], progress, description)
         return paths
 
     from dask.distributed import Client, LocalCluster, as_completed
@@ -68,8 +70,9 @@ def run_many(cases, cache_dir, scheduler: str | None = None, progress: bool = Tr
                                dashboard_address=None)
         client = Client(cluster)
     try:
-        futures = [client.submit(run_one, c.model_dump(mode="json"), str(cache_dir), pure=False)
-                   for c in missing]
+        # longest first (DEM before continuum), so a short run never waits behind it at the end
+        missing.sort(key=lambda cd: cd[0].kind != "couette_dem")
+        futures = [client.submit(run_one, c.model_dump(mode="json"), str(d), pure=False) for c, d in missing]
         bar = _Bar(len(futures), description) if progress else None
         for fut in as_completed(futures):
             fut.result()  # re-raises a failed run's error here
