@@ -120,7 +120,7 @@ def _cmd_study(args) -> int:
         from granflow.studies.beverloo import beverloo_study
 
         study = beverloo_study(args.output, args.preset, cap=args.cap, scheduler=args.scheduler,
-                               progress=not args.quiet)
+                               progress=not args.quiet, checks=True if args.checks else None)
         for path in study.files:
             print(path)
         return 0
@@ -178,6 +178,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--cap", type=float, default=None, metavar="PA_S",
                    help="beverloo: also run S-S with mu_f capped at this value [Pa s] and report the ratio "
                         "(paper: default 10 Pa s = 100 poise, the paper's cap)")
+    p.add_argument("--checks", action="store_true",
+                   help="beverloo: add the fill-height and three-grid checks (always on in the full preset)")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS", help="an existing dask scheduler")
     p.add_argument("--quiet", action="store_true", help="no progress display")
     p.set_defaults(func=_cmd_study)
