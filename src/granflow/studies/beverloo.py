@@ -226,8 +226,9 @@ def _tables(rows, fits, out_dir, preset, cap):
             wr.writerow([model, c, c_ci, b, b_ci, pc, pb])
     lines = [f"# Beverloo study ({PRESET_NOTE[preset]})", "",
              "W per unit depth; C from W = C rho_B g^0.5 D_o^1.5 (rho_B = fill eps x rho_s); exponent b from",
-             "a log-log fit W ~ D_o^b; intervals 95 % (t). Beverloo's usual range of C for 3D bins is",
-             "about 0.55-0.65; the paper's 2D values are below. Results as they came out, not tuned.", "",
+             "a log-log fit W ~ D_o^b; intervals 95 % (t) from the fit's residuals (the plateau scatter,",
+             "per run, is the +- on W). Beverloo's usual range: C about 0.55-0.65 with exponent 1.5 (2D:",
+             "2.5 in 3D); the paper's values sit beside ours. Results as they came out, not tuned.", "",
              "| model | C (ours) | exponent (ours) | C (paper) | exponent (paper) |", "|---|---|---|---|---|"]
     for model, (c, c_ci, b, b_ci) in fits.items():
         pc, pb = PAPER.get(model, ("-", "-"))
