@@ -227,8 +227,9 @@ def _tables(rows, fits, out_dir, preset, cap):
     lines = [f"# Beverloo study ({PRESET_NOTE[preset]})", "",
              "W per unit depth; C from W = C rho_B g^0.5 D_o^1.5 (rho_B = fill eps x rho_s); exponent b from",
              "a log-log fit W ~ D_o^b; intervals 95 % (t) from the fit's residuals (the plateau scatter,",
-             "per run, is the +- on W). Beverloo's usual range: C about 0.55-0.65 with exponent 1.5 (2D:",
-             "2.5 in 3D); the paper's values sit beside ours. Results as they came out, not tuned.", "",
+             "per run, is the +- on W). Beverloo's law has exponent 1.5 in this 2D form (2.5 in 3D, where",
+             "C is usually 0.55-0.65); for the 2D form the paper calls its S-S value 1.08 close to",
+             "experiment. The paper's values sit beside ours. Results as they came out, not tuned.", "",
              "| model | C (ours) | exponent (ours) | C (paper) | exponent (paper) |", "|---|---|---|---|---|"]
     for model, (c, c_ci, b, b_ci) in fits.items():
         pc, pb = PAPER.get(model, ("-", "-"))
