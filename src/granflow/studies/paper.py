@@ -77,7 +77,9 @@ def beverloo_section(study, cap):
              "![fig 2: plateau rate against Beverloo](beverloo/fig2_beverloo.png)", "",
              "| model | C (ours, 95 % interval) | C (paper) | exponent of D_o (ours) | exponent (paper) |",
              "|---|---|---|---|---|"]
-    for model, (c, c_ci, b, b_ci) in study.fits.items():
+    nan4 = (math.nan,) * 4
+    for model in dict.fromkeys([*PAPER_BEVERLOO, *study.fits]):
+        c, c_ci, b, b_ci = study.fits.get(model, nan4)  # n/a: no run of this model found a plateau
         paper_c, paper_b = PAPER_BEVERLOO.get(model, (None, None))
         lines.append(f"| {model} | {_fmt(c)} +- {_fmt(c_ci, '.2g')} | {_fmt(paper_c)} | "
                      f"{_fmt(b)} +- {_fmt(b_ci, '.2g')} | {_fmt(paper_b)} |")
