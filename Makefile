@@ -18,7 +18,7 @@ install: $(STAMP)
 
 run: $(STAMP)
 	$(VENV)/bin/granflow closures plot -o results
-	$(VENV)/bin/granflow study couette --preset quick -o results
+	$(VENV)/bin/granflow study paper --preset quick -o results
 
 test: $(STAMP)
 	$(PY) -m pytest -q
