@@ -28,9 +28,11 @@ import numpy as np
 PRESETS = {
     # DEM: paper stiffness and strain windows (hours); continuum on 400 cells
     "full": {"dem": [], "continuum": ["numerics.n_cells=400"]},
-    # DEM: softer contacts (stiffness number 1e3) and short windows; said in every output
-    "quick": {"dem": ['run.preset="quick"', "run.settle_strain=60", "run.average_strain=90",
-                      "run.n_blocks=10", "run.samples_per_block=20"],
+    # DEM: softer contacts (stiffness number 1e3; said in every output); the cell's kinetic
+    # energy levels off only after 200-250 strain units from the lattice start, so the settling
+    # window keeps the full 250 and only the average is shortened
+    "quick": {"dem": ['run.preset="quick"', "run.settle_strain=250", "run.average_strain=150",
+                      "run.n_blocks=10", "run.samples_per_block=30"],
               "continuum": []},
     # seconds: for tests of the study's plumbing only
     "tiny": {"dem": ['run.preset="quick"', "run.settle_strain=0.5", "run.average_strain=1.0",
