@@ -264,5 +264,16 @@ def _tables(rows, fits, out_dir, preset, cap):
         for r in grid_rows:
             lines.append(f"| {r['model']} | {1000 * r['dx']:g} | {1000 * r['dy']:g} | {r.get('cells', '')} | "
                          f"{'yes' if r['found'] else 'NO'} | {r['W']:.2f} +- {r['W_err']:.2f} |")
+        lines.append("")
+        for model in dict.fromkeys(r["model"] for r in grid_rows):
+            w = [r["W"] for r in grid_rows if r["model"] == model]
+            if len(w) == 3 and (w[1] - w[2]) != 0.0 and (w[0] - w[1]) / (w[1] - w[2]) > 1.0:
+                # refinement ratio 2 in both directions: observed order and Richardson estimate
+                p = math.log2((w[0] - w[1]) / (w[1] - w[2]))
+                w_ext = w[2] - (w[1] - w[2]) / (2.0**p - 1.0)
+                lines.append(f"- {model}: observed order {p:.2f}; Richardson estimate of the grid limit "
+                             f"W = {w_ext:.2f} kg/(s m) (finest grid {w[2]:.2f}, {100 * (w[2] / w_ext - 1):.0f} % above)")
+            elif len(w) == 3:
+                lines.append(f"- {model}: W does not converge monotonically at these grids ({w})")
     md_path.write_text("\n".join(lines) + "\n")
     return [csv_path, md_path]
