@@ -202,7 +202,7 @@ def _fig2(rows, fits, path, preset):
                     label=f"paper {model}: C = {PAPER[model][0]}, b = {PAPER[model][1]}")
     ax.set_xlabel("rho_B g^0.5 D_o^1.5 [kg/(s m)]")
     ax.set_ylabel("plateau W [kg/(s m)]")
-    ax.set_title(f"Fig 2: Beverloo. {PRESET_NOTE[preset]}", fontsize=8)
+    ax.set_title(f"Fig 2: Beverloo.\n{PRESET_NOTE[preset]}", fontsize=8)
     ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
