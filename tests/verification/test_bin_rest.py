@@ -7,8 +7,12 @@ from granflow.continuum.bin2d import BinModel
 from granflow.io.case import load_case
 
 #: closed bottom (orifice 0), Johnson-Jackson walls with phi = 0 and delta_w = 0: no wall shear
+#: Outer iterations converged 100x tighter than the discharge defaults: the default tol_vel
+#: (1e-3 of sqrt(g dy) ~ 3e-4 m/s) lets a bed at rest creep at that speed (about 4e-4 m/s seen),
+#: so stillness can only be asked of a solve converged below the speed it is tested at.
 REST = ["numerics.dx=0.01", "numerics.dy=0.01", "geometry.orifice=0.0", "geometry.height=0.2",
-        "geometry.fill_height=0.1", "geometry.extension=0.0", "wall.phi=0.0", "wall.delta_w_deg=0.0"]
+        "geometry.fill_height=0.1", "geometry.extension=0.0", "wall.phi=0.0", "wall.delta_w_deg=0.0",
+        "numerics.tol_vel=1e-5", "numerics.tol_eps=1e-7"]
 
 
 def _settle(name, t_end):
