@@ -148,9 +148,15 @@ def couette_section(study):
         txt = (f"Specularity fit, {cs.LABEL[model]}: phi = {_fmt(f['phi'], '.3g')} (from {f['phi_before']:g}) "
                f"takes S from {_fmt(f['score_before'], '.3f')} to {_fmt(f['score'], '.3f')}")
         if "area_fraction" in core_rows and "area_fraction" in fit_rows:
-            txt += (f"; the core area-fraction RMS goes from {_fmt(core_rows['area_fraction']['rms'], '.3f')} to "
-                    f"{_fmt(fit_rows['area_fraction']['rms'], '.3f')}, so what remains there is a feature no "
-                    f"phi fixes (for S-R-O: friction only above eps_max packs the core)")
+            before, after = core_rows["area_fraction"]["rms"], fit_rows["area_fraction"]["rms"]
+            txt += f"; the core area-fraction RMS goes from {_fmt(before, '.3f')} to {_fmt(after, '.3f')}"
+            if after > 0.5 * before:
+                eps_core = float(np.max(study.continuum[model]["eps"].values))
+                txt += (", so most of the core density misfit is no wall effect and no phi removes it"
+                        + (f" (S-R-O has no friction below eps_max and packs its core to {eps_core:.3f})"
+                           if model == "schaeffer" else ""))
+            else:
+                txt += ", so the wall condition explains most of it"
         reading.append(txt + ".")
     lines += ["Reading: " + " ".join(reading), ""]
     return lines
