@@ -894,7 +894,10 @@ def run_case(case, options):
         gr = model.grid
         print(f"bin {case.name}: {gr.nx} x {gr.ny} = {gr.nx * gr.ny} cells, t_end = {case.output.t_end} s, "
               f"dt {case.numerics.dt_initial:.0e}..{case.numerics.dt_max:.0e} s (adaptive); "
-              f"about {3.0 * gr.nx * gr.ny / 1000 * case.output.t_end:.0f} min wall at ~3 min per simulated s per 1000 cells")
+              # measured (benchmarks/RESULTS.md): ~0.3 (S-S) to ~1.7 (S-R-O) wall s per simulated s
+              # per cell at 8200 cells on 2 shared cores, in the start-up phase
+              f"roughly {0.3 * gr.nx * gr.ny * case.output.t_end / 60:.1f}-"
+              f"{1.7 * gr.nx * gr.ny * case.output.t_end / 60:.1f} min of wall time")
     t0 = _time.perf_counter()
     sim.run()
     return to_dataset(model, _time.perf_counter() - t0)
