@@ -119,6 +119,18 @@ def _upwind(a_minus, a_plus, vel):
     return np.where(vel > 0.0, a_minus, a_plus)
 
 
+def _upwind_faces(eps, u, v):
+    """Upwind eps on the u- and v-faces; at the bottom and top boundary faces only outflow
+    carries solids (nothing re-enters)."""
+    ex = np.zeros_like(u)
+    ex[:, 1:-1] = _upwind(eps[:, :-1], eps[:, 1:], u[:, 1:-1])
+    ey = np.zeros_like(v)
+    ey[1:-1] = _upwind(eps[:-1], eps[1:], v[1:-1])
+    ey[0] = np.where(v[0] < 0.0, eps[0], 0.0)
+    ey[-1] = np.where(v[-1] > 0.0, eps[-1], 0.0)
+    return ex, ey
+
+
 # --------------------------------------------------------------------------- the model
 class BinModel:
     """The bin discharge as a model for ``granflow.simulation.Simulation``.
@@ -506,12 +518,7 @@ class BinModel:
         a_p, a_w, a_e, a_s, a_n = self._transport_matrix(u, v, dt)
         fx, fy = self._face_fluxes(u, v)
         # residual of the starred field with eps* upwinded
-        ex = np.zeros_like(u)
-        ex[:, 1:-1] = _upwind(eps[:, :-1], eps[:, 1:], u[:, 1:-1])
-        ey = np.zeros_like(v)
-        ey[1:-1] = _upwind(eps[:-1], eps[1:], v[1:-1])
-        ey[0] = np.where(v[0] < 0.0, eps[0], 0.0)
-        ey[-1] = np.where(v[-1] > 0.0, eps[-1], 0.0)
+        ex, ey = _upwind_faces(eps, u, v)
         gx, gy = ex * fx, ey * fy
         resid = vol * (eps - eps_old) / dt + gx[:, 1:] - gx[:, :-1] + gy[1:] - gy[:-1]
         # diffusion-like stiff-pressure term: D_f = eps_up A_f^2 d_f
@@ -540,12 +547,7 @@ class BinModel:
         ny, nx = gr.ny, gr.nx
         kin = self.kinetic(np.minimum(eps, num.eps_cap), np.maximum(self.theta, num.theta_floor), self.kin_params)
         fx, fy = self._face_fluxes(u, v)
-        ex = np.zeros_like(u)
-        ex[:, 1:-1] = _upwind(eps[:, :-1], eps[:, 1:], u[:, 1:-1])
-        ey = np.zeros_like(v)
-        ey[1:-1] = _upwind(eps[:-1], eps[1:], v[1:-1])
-        ey[0] = np.where(v[0] < 0.0, eps[0], 0.0)
-        ey[-1] = np.where(v[-1] > 0.0, eps[-1], 0.0)
+        ex, ey = _upwind_faces(eps, u, v)
         mx, my = 1.5 * rho * ex * fx, 1.5 * rho * ey * fy
         dil = num.eps_dilute
         acc_new = 1.5 * rho * np.maximum(eps, dil) * vol / dt

@@ -120,19 +120,26 @@ class ShearCellModel:
             nxt.append(self.settle_steps + ((s - self.settle_steps) // self.sample_every + 1) * self.sample_every)
         return min(n for n in nxt if n > s)
 
+    def _advance(self, n_steps) -> bool:
+        """Run ``n_steps`` compiled steps, timing them; False (and the problem kept for
+        ``check``) if the kernel found a non-finite value."""
+        t0 = _time.perf_counter()
+        try:
+            self.system.run(n_steps)
+        except FloatingPointError as exc:
+            self._problem = str(exc)
+            return False
+        self._wall += _time.perf_counter() - t0
+        self._psteps += n_steps * self.system.n
+        return True
+
     def _develop_step(self):
         sys_ = self.system
         s = sys_.step_count
         target = min((s // self.dev_series_every + 1) * self.dev_series_every,
                      (s // self.batch_steps + 1) * self.batch_steps, self.develop_steps)
-        t0 = _time.perf_counter()
-        try:
-            sys_.run(target - s)
-        except FloatingPointError as exc:
-            self._problem = str(exc)
+        if not self._advance(target - s):
             return
-        self._wall += _time.perf_counter() - t0
-        self._psteps += (target - s) * sys_.n
         s = sys_.step_count
         if s % self.dev_series_every == 0 or s == self.develop_steps:
             self._record_series()
@@ -156,14 +163,8 @@ class ShearCellModel:
         sys_ = self.system
         s = sys_.step_count
         target = self._next_event(s)
-        t0 = _time.perf_counter()
-        try:
-            sys_.run(target - s)
-        except FloatingPointError as exc:
-            self._problem = str(exc)
+        if not self._advance(target - s):
             return
-        self._wall += _time.perf_counter() - t0
-        self._psteps += (target - s) * sys_.n
         s = sys_.step_count
         if s % self.series_every == 0:
             self._record_series()
