@@ -103,22 +103,58 @@ def five_point(a_p, a_w, a_e, a_s, a_n):
         [0, 1, -1, nc, -nc], format="csc")
 
 
-def _solve(a, b):
+#: Iterative solves: relative tolerance on the Jacobi-scaled residual (far below the outer
+#: iteration tolerances, so only round-off changes) and the iteration budget after which the
+#: direct solve takes over (each BiCGSTAB iteration costs ~1/40 of an LU factorisation).
+IT_RTOL = 1e-13
+IT_MAXITER = 40
+#: counts of the solves that went iterative / fell back to the direct solve (diagnostics)
+SOLVE_STATS = {"iterative": 0, "direct": 0}
+
+
+def _solve_direct(a, rhs):
     # minimum-degree ordering on A^T + A: the fastest SuperLU ordering for these 5-point
     # matrices (measured against COLAMD, NATURAL and a LAPACK band solver). All the matrices
     # here are diagonally dominant M-matrices (by rows: momentum, Theta; by columns: transport,
     # eps correction), for which elimination without pivoting is stable; diagonal pivots in
     # symmetric mode keep the ordering's sparsity, which cuts the factorisation time 1.3-3x at
     # 8200 cells. Should a zero pivot ever occur, the partial-pivoting solve takes over.
-    rhs = b.ravel()
+    a = a.tocsc()
     try:
         x = spla.splu(a, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
                       options=dict(SymmetricMode=True)).solve(rhs)
         if np.all(np.isfinite(x)):
-            return x.reshape(b.shape)
+            return x
     except RuntimeError:
         pass
-    return spla.spsolve(a, rhs, permc_spec="MMD_AT_PLUS_A").reshape(b.shape)
+    return spla.spsolve(a, rhs, permc_spec="MMD_AT_PLUS_A")
+
+
+def _solve(a, b, x0=None):
+    """Solve a x = b (b and the result on the grid's shape).
+
+    Jacobi-scaled BiCGSTAB first: the matrices are diagonally dominant (the V/dt and mass/dt
+    terms, under-relaxation), so it converges in a few iterations; the true scaled residual is
+    checked, and the sparse LU takes over when it does not converge within IT_MAXITER.
+    Deterministic (no threads, no randomness), so a resumed run repeats the same steps.
+    """
+    rhs = b.ravel()
+    a = a.tocsr()
+    d = a.diagonal()
+    if np.all(d > 0.0) and np.all(np.isfinite(a.data)) and np.all(np.isfinite(rhs)):
+        inv = 1.0 / d
+        a_s = a.copy()
+        a_s.data *= np.repeat(inv, np.diff(a_s.indptr))
+        r_s = rhs * inv
+        guess = None if x0 is None else np.asarray(x0, dtype=float).ravel()
+        x, info = spla.bicgstab(a_s, r_s, x0=guess, rtol=IT_RTOL, atol=0.0, maxiter=IT_MAXITER)
+        if info == 0 and np.all(np.isfinite(x)):
+            res = np.linalg.norm(r_s - a_s @ x)
+            if res <= 10.0 * IT_RTOL * np.linalg.norm(r_s):
+                SOLVE_STATS["iterative"] += 1
+                return x.reshape(b.shape)
+    SOLVE_STATS["direct"] += 1
+    return _solve_direct(a, rhs).reshape(b.shape)
 
 
 def _harmonic(*vals):
@@ -484,7 +520,7 @@ class BinModel:
         a_n = np.where(ina, 0.0 if link_n is None else link_n, a_n)
         a_s[0] = 0.0
         a_n[-1] = 0.0
-        x = _solve(five_point(a_p, a_w, a_e, a_s, a_n), b)
+        x = _solve(five_point(a_p, a_w, a_e, a_s, a_n), b, x0=x_prev)
         d = np.where(active, 1.0 / a_p, 0.0)   # e_f / A_f of MFIX's calc_e: velocity per unit force
         return x, d
 
