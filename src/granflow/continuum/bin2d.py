@@ -130,6 +130,52 @@ def _solve_direct(a, rhs):
     return spla.spsolve(a, rhs, permc_spec="MMD_AT_PLUS_A")
 
 
+def _bicgstab(a, b, x0, rtol, maxiter):
+    """Unpreconditioned BiCGSTAB (van der Vorst) on an already scaled CSR matrix, as
+    scipy's ``bicgstab`` without its per-iteration LinearOperator overhead (which dominated
+    at ~1400 cells). Returns (x, 0) when ||b - A x|| <= rtol ||b|| (recursive residual), else
+    (x, 1)."""
+    tol = rtol * np.linalg.norm(b)
+    if x0 is None:
+        x = np.zeros_like(b)
+        r = b.copy()
+    else:
+        x = x0.copy()
+        r = b - a @ x
+    if np.linalg.norm(r) <= tol:
+        return x, 0
+    rhat = r.copy()
+    rho = alpha = omega = 1.0
+    v = np.zeros_like(b)
+    p = np.zeros_like(b)
+    for _ in range(maxiter):
+        rho_new = float(rhat @ r)
+        if rho_new == 0.0 or omega == 0.0:
+            return x, 1
+        beta = (rho_new / rho) * (alpha / omega)
+        rho = rho_new
+        p = r + beta * (p - omega * v)
+        v = a @ p
+        den = float(rhat @ v)
+        if den == 0.0:
+            return x, 1
+        alpha = rho / den
+        s = r - alpha * v
+        if np.linalg.norm(s) <= tol:
+            x += alpha * p
+            return x, 0
+        t = a @ s
+        tt = float(t @ t)
+        if tt == 0.0:
+            return x, 1
+        omega = float(t @ s) / tt
+        x += alpha * p + omega * s
+        r = s - omega * t
+        if np.linalg.norm(r) <= tol:
+            return x, 0
+    return x, 1
+
+
 def _solve(a, b, x0=None):
     """Solve a x = b (b and the result on the grid's shape).
 
@@ -147,7 +193,7 @@ def _solve(a, b, x0=None):
         a_s.data *= np.repeat(inv, np.diff(a_s.indptr))
         r_s = rhs * inv
         guess = None if x0 is None else np.asarray(x0, dtype=float).ravel()
-        x, info = spla.bicgstab(a_s, r_s, x0=guess, rtol=IT_RTOL, atol=0.0, maxiter=IT_MAXITER)
+        x, info = _bicgstab(a_s, r_s, guess, IT_RTOL, IT_MAXITER)
         if info == 0 and np.all(np.isfinite(x)):
             res = np.linalg.norm(r_s - a_s @ x)
             if res <= 10.0 * IT_RTOL * np.linalg.norm(r_s):
