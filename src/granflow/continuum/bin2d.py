@@ -91,16 +91,41 @@ class BinGrid:
         return abs(0.5 * (idx[0] + idx[-1] + 1) * self.dx - 0.5 * self.nx * self.dx)
 
 
-def five_point(a_p, a_w, a_e, a_s, a_n):
-    """CSC matrix of a_P x_P - a_W x_W - a_E x_E - a_S x_S - a_N x_N on an (nr, nc) grid.
+_PATTERNS: dict = {}
 
-    Neighbour coefficients that point out of the grid must be zero (they are dropped and the
-    east/west ones would otherwise wrap to the next row).
+
+def _five_point_pattern(nr, nc):
+    """CSR structure of the 5-point stencil on an (nr, nc) grid, cached per shape: indptr,
+    indices (ascending in each row: S, W, P, E, N) and, per stored entry, its position in the
+    stacked coefficient array [a_s, a_w, a_p, a_e, a_n].ravel()."""
+    key = (nr, nc)
+    pat = _PATTERNS.get(key)
+    if pat is None:
+        n = nr * nc
+        j, i = np.divmod(np.arange(n), nc)
+        cols = np.stack([np.arange(n) - nc, np.arange(n) - 1, np.arange(n), np.arange(n) + 1, np.arange(n) + nc])
+        ok = np.stack([j > 0, i > 0, np.ones(n, dtype=bool), i < nc - 1, j < nr - 1])
+        src = np.arange(5)[:, None] * n + np.arange(n)[None, :]
+        ok_t, cols_t, src_t = ok.T, cols.T, src.T       # row-major: entries of row k together
+        indices = cols_t[ok_t].astype(np.int32)
+        gather = src_t[ok_t]
+        indptr = np.concatenate([[0], np.cumsum(ok_t.sum(axis=1))]).astype(np.int32)
+        pat = _PATTERNS[key] = (indptr, indices, gather)
+    return pat
+
+
+def five_point(a_p, a_w, a_e, a_s, a_n):
+    """CSR matrix of a_P x_P - a_W x_W - a_E x_E - a_S x_S - a_N x_N on an (nr, nc) grid.
+
+    Neighbour coefficients that point out of the grid must be zero (they are dropped). The
+    structure is the full stencil (zero coefficients stay as explicit zeros), built from a
+    cached pattern without the DIA -> CSR -> CSC conversions.
     """
-    nc = a_p.shape[1]
-    return sp.diags(
-        [a_p.ravel(), -a_e.ravel()[:-1], -a_w.ravel()[1:], -a_n.ravel()[:-nc], -a_s.ravel()[nc:]],
-        [0, 1, -1, nc, -nc], format="csc")
+    nr, nc = a_p.shape
+    indptr, indices, gather = _five_point_pattern(nr, nc)
+    vals = np.concatenate([-a_s.ravel(), -a_w.ravel(), a_p.ravel(), -a_e.ravel(), -a_n.ravel()])
+    n = nr * nc
+    return sp.csr_matrix((vals[gather], indices, indptr), shape=(n, n))
 
 
 #: Iterative solves: relative tolerance on the Jacobi-scaled residual (far below the outer
