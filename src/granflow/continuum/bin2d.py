@@ -618,10 +618,10 @@ class BinModel:
             a_p = a_p + extra_diag
         return a_p, a_w, a_e, a_s, a_n
 
-    def _transport(self, u, v, eps_old, dt):
+    def _transport(self, u, v, eps_old, dt, x0=None):
         gr = self.grid
         mats = self._transport_matrix(u, v, dt)
-        eps = _solve(five_point(*mats), eps_old * (gr.dx * gr.dy / dt))
+        eps = _solve(five_point(*mats), eps_old * (gr.dx * gr.dy / dt), x0=x0)
         return np.maximum(eps, 0.0) if np.any(eps < 0.0) and np.min(eps) > -1e-14 else eps
 
     def _eps_correction(self, pr, eps, eps_old, u, v, du, dv, dt):
@@ -717,7 +717,7 @@ class BinModel:
             b = np.where(packed, num.theta_floor, b)
             for arr in (a_w, a_e, a_s, a_n):
                 arr[packed] = 0.0
-        theta = _solve(five_point(a_p, a_w, a_e, a_s, a_n), b)
+        theta = _solve(five_point(a_p, a_w, a_e, a_s, a_n), b, x0=self.theta)  # start: the iterate
         return np.maximum(theta, num.theta_floor)
 
     def _theta_walls(self, a_p, b, eps, th_star, u, v):
@@ -756,7 +756,7 @@ class BinModel:
             u_c, v_c, _ = self._eps_correction(pr, eps, eps_old, u_s, v_s, du, dv, dt)
             u_new, v_new = u_s + u_c, v_s + v_c
             self._outflow_rule(u_new, v_new)
-            eps_new = self._transport(u_new, v_new, eps_old, dt)
+            eps_new = self._transport(u_new, v_new, eps_old, dt, x0=eps)  # iterate as start
             if not (np.all(np.isfinite(eps_new)) and np.all(np.isfinite(v_new)) and np.all(np.isfinite(u_new))):
                 self.fail_reason = "non-finite"
                 return None
