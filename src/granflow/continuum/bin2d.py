@@ -1015,10 +1015,10 @@ def run_case(case, options):
         gr = model.grid
         print(f"bin {case.name}: {gr.nx} x {gr.ny} = {gr.nx * gr.ny} cells, t_end = {case.output.t_end} s, "
               f"dt {case.numerics.dt_initial:.0e}..{case.numerics.dt_max:.0e} s (adaptive); "
-              # measured (benchmarks/RESULTS.md): ~0.3 (S-S) to ~1.7 (S-R-O) wall s per simulated s
+              # measured (benchmarks/RESULTS.md): ~0.02 (S-S) to ~0.066 (S-R-O) wall s per simulated s
               # per cell at 8200 cells on 2 shared cores, in the start-up phase
-              f"roughly {0.3 * gr.nx * gr.ny * case.output.t_end / 60:.1f}-"
-              f"{1.7 * gr.nx * gr.ny * case.output.t_end / 60:.1f} min of wall time")
+              f"roughly {0.02 * gr.nx * gr.ny * case.output.t_end / 60:.1f}-"
+              f"{0.066 * gr.nx * gr.ny * case.output.t_end / 60:.1f} min of wall time")
     t0 = _time.perf_counter()
     sim.run()
     return to_dataset(model, _time.perf_counter() - t0)
