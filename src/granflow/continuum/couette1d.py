@@ -259,7 +259,6 @@ class SolveStats:
     residual: float = float("inf")
     converged: bool = False
     wall_time: float = 0.0
-    history: list = field(default_factory=list)
 
 
 class CouetteMarch:
@@ -359,7 +358,6 @@ def newton(problem: CouetteProblem, x0: np.ndarray, rtol: float, max_iter: int, 
         else:
             return x, ev, False
         x, ev, res = x + lam * dx, ev_new, res_new
-        stats.history.append(res)
     return x, ev, res < rtol
 
 

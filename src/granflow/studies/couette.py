@@ -163,7 +163,6 @@ class CouetteStudy:
     scores: dict
     fits: dict
     files: list
-    wall_times: dict
 
 
 def couette_study(out_dir="results", preset="quick", fit_phi=False, scheduler=None, progress=True,
@@ -194,14 +193,12 @@ def couette_study(out_dir="results", preset="quick", fit_phi=False, scheduler=No
             if ds_fit is not None:
                 rows += [dict(r, model=f"{LABEL[model]} (phi fit)")
                          for r in misfit_rows(model, continuum_on_bins(ds_fit, dem_ds), dem, se, y)]
-    wall = {"dem": float(dem_ds.attrs.get("run_wall_time_s", float("nan")))}
-    wall.update({m: float(ds.attrs.get("run_wall_time_s", float("nan"))) for m, ds in cont.items()})
     files = [
         fig3_snapshot(dem_ds, out_dir / "fig3_dem_snapshot.png"),
         fig4_profiles(dem_ds, cont, fits, out_dir / "fig4_profiles.png"),
         *write_tables(rows, scores, fits, dem_ds, cont, out_dir),
     ]
-    return CouetteStudy(out_dir, preset, dem_ds, cont, rows, scores, fits, files, wall)
+    return CouetteStudy(out_dir, preset, dem_ds, cont, rows, scores, fits, files)
 
 
 # --------------------------------------------------------------------------- outputs
