@@ -5,7 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from granflow.continuum.bin2d import BinGrid, five_point
+from granflow.continuum.bin2d import BinGrid
+from granflow.continuum.stencil import five_point
 from granflow.continuum.bin_analysis import beverloo_c, checkerboard_ratio, detect_plateau, windowed_rate
 from granflow.errors import InputError
 from granflow.io.case import load_case

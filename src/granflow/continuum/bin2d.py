@@ -31,11 +31,11 @@ import time as _time
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 
 from granflow import closures
 from granflow.api import register_runner
+from granflow.continuum.anderson import Anderson
+from granflow.continuum.stencil import solve as _solve_5pt
 
 #: columns of the recorded time series
 SERIES = ("time", "mass_orifice", "mass_bin", "mass_all", "mass_bottom", "mass_top", "eps_max", "n_capped", "dt")
@@ -89,143 +89,6 @@ class BinGrid:
         if idx.size == 0:
             return 0.0
         return abs(0.5 * (idx[0] + idx[-1] + 1) * self.dx - 0.5 * self.nx * self.dx)
-
-
-_PATTERNS: dict = {}
-
-
-def _five_point_pattern(nr, nc):
-    """CSR structure of the 5-point stencil on an (nr, nc) grid, cached per shape: indptr,
-    indices (ascending in each row: S, W, P, E, N) and, per stored entry, its position in the
-    stacked coefficient array [a_s, a_w, a_p, a_e, a_n].ravel()."""
-    key = (nr, nc)
-    pat = _PATTERNS.get(key)
-    if pat is None:
-        n = nr * nc
-        j, i = np.divmod(np.arange(n), nc)
-        cols = np.stack([np.arange(n) - nc, np.arange(n) - 1, np.arange(n), np.arange(n) + 1, np.arange(n) + nc])
-        ok = np.stack([j > 0, i > 0, np.ones(n, dtype=bool), i < nc - 1, j < nr - 1])
-        src = np.arange(5)[:, None] * n + np.arange(n)[None, :]
-        ok_t, cols_t, src_t = ok.T, cols.T, src.T       # row-major: entries of row k together
-        indices = cols_t[ok_t].astype(np.int32)
-        gather = src_t[ok_t]
-        indptr = np.concatenate([[0], np.cumsum(ok_t.sum(axis=1))]).astype(np.int32)
-        pat = _PATTERNS[key] = (indptr, indices, gather)
-    return pat
-
-
-def five_point(a_p, a_w, a_e, a_s, a_n):
-    """CSR matrix of a_P x_P - a_W x_W - a_E x_E - a_S x_S - a_N x_N on an (nr, nc) grid.
-
-    Neighbour coefficients that point out of the grid must be zero (they are dropped). The
-    structure is the full stencil (zero coefficients stay as explicit zeros), built from a
-    cached pattern without the DIA -> CSR -> CSC conversions.
-    """
-    nr, nc = a_p.shape
-    indptr, indices, gather = _five_point_pattern(nr, nc)
-    vals = np.concatenate([-a_s.ravel(), -a_w.ravel(), a_p.ravel(), -a_e.ravel(), -a_n.ravel()])
-    n = nr * nc
-    return sp.csr_matrix((vals[gather], indices, indptr), shape=(n, n))
-
-
-#: Iterative solves: relative tolerance on the Jacobi-scaled residual (far below the outer
-#: iteration tolerances, so only round-off changes) and the iteration budget after which the
-#: direct solve takes over (each BiCGSTAB iteration costs ~1/40 of an LU factorisation).
-IT_RTOL = 1e-13
-IT_MAXITER = 40
-#: counts of the solves that went iterative / fell back to the direct solve (diagnostics)
-SOLVE_STATS = {"iterative": 0, "direct": 0}
-
-
-def _solve_direct(a, rhs):
-    # minimum-degree ordering on A^T + A: the fastest SuperLU ordering for these 5-point
-    # matrices (measured against COLAMD, NATURAL and a LAPACK band solver). All the matrices
-    # here are diagonally dominant M-matrices (by rows: momentum, Theta; by columns: transport,
-    # eps correction), for which elimination without pivoting is stable; diagonal pivots in
-    # symmetric mode keep the ordering's sparsity, which cuts the factorisation time 1.3-3x at
-    # 8200 cells. Should a zero pivot ever occur, the partial-pivoting solve takes over.
-    a = a.tocsc()
-    try:
-        x = spla.splu(a, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
-                      options=dict(SymmetricMode=True)).solve(rhs)
-        if np.all(np.isfinite(x)):
-            return x
-    except RuntimeError:
-        pass
-    return spla.spsolve(a, rhs, permc_spec="MMD_AT_PLUS_A")
-
-
-def _bicgstab(a, b, x0, rtol, maxiter):
-    """Unpreconditioned BiCGSTAB (van der Vorst) on an already scaled CSR matrix, as
-    scipy's ``bicgstab`` without its per-iteration LinearOperator overhead (which dominated
-    at ~1400 cells). Returns (x, 0) when ||b - A x|| <= rtol ||b|| (recursive residual), else
-    (x, 1)."""
-    tol = rtol * np.linalg.norm(b)
-    if x0 is None:
-        x = np.zeros_like(b)
-        r = b.copy()
-    else:
-        x = x0.copy()
-        r = b - a @ x
-    if np.linalg.norm(r) <= tol:
-        return x, 0
-    rhat = r.copy()
-    rho = alpha = omega = 1.0
-    v = np.zeros_like(b)
-    p = np.zeros_like(b)
-    for _ in range(maxiter):
-        rho_new = float(rhat @ r)
-        if rho_new == 0.0 or omega == 0.0:
-            return x, 1
-        beta = (rho_new / rho) * (alpha / omega)
-        rho = rho_new
-        p = r + beta * (p - omega * v)
-        v = a @ p
-        den = float(rhat @ v)
-        if den == 0.0:
-            return x, 1
-        alpha = rho / den
-        s = r - alpha * v
-        if np.linalg.norm(s) <= tol:
-            x += alpha * p
-            return x, 0
-        t = a @ s
-        tt = float(t @ t)
-        if tt == 0.0:
-            return x, 1
-        omega = float(t @ s) / tt
-        x += alpha * p + omega * s
-        r = s - omega * t
-        if np.linalg.norm(r) <= tol:
-            return x, 0
-    return x, 1
-
-
-def _solve(a, b, x0=None):
-    """Solve a x = b (b and the result on the grid's shape).
-
-    Jacobi-scaled BiCGSTAB first: the matrices are diagonally dominant (the V/dt and mass/dt
-    terms, under-relaxation), so it converges in a few iterations; the true scaled residual is
-    checked, and the sparse LU takes over when it does not converge within IT_MAXITER.
-    Deterministic (no threads, no randomness), so a resumed run repeats the same steps.
-    """
-    rhs = b.ravel()
-    a = a.tocsr()
-    d = a.diagonal()
-    if np.all(d > 0.0) and np.all(np.isfinite(a.data)) and np.all(np.isfinite(rhs)):
-        inv = 1.0 / d
-        a_s = a.copy()
-        a_s.data *= np.repeat(inv, np.diff(a_s.indptr))
-        r_s = rhs * inv
-        guess = None if x0 is None else np.asarray(x0, dtype=float).ravel()
-        x, info = _bicgstab(a_s, r_s, guess, IT_RTOL, IT_MAXITER)
-        if info == 0 and np.all(np.isfinite(x)):
-            res = np.linalg.norm(r_s - a_s @ x)
-            if res <= 10.0 * IT_RTOL * np.linalg.norm(r_s):
-                SOLVE_STATS["iterative"] += 1
-                return x.reshape(b.shape)
-    SOLVE_STATS["direct"] += 1
-    return _solve_direct(a, rhs).reshape(b.shape)
 
 
 def _harmonic(*vals):
@@ -591,7 +454,7 @@ class BinModel:
         a_n = np.where(ina, 0.0 if link_n is None else link_n, a_n)
         a_s[0] = 0.0
         a_n[-1] = 0.0
-        x = _solve(five_point(a_p, a_w, a_e, a_s, a_n), b, x0=x_prev)
+        x = _solve_5pt(a_p, a_w, a_e, a_s, a_n, b, x0=x_prev)
         d = np.where(active, 1.0 / a_p, 0.0)   # e_f / A_f of MFIX's calc_e: velocity per unit force
         return x, d
 
@@ -621,7 +484,7 @@ class BinModel:
     def _transport(self, u, v, eps_old, dt, x0=None):
         gr = self.grid
         mats = self._transport_matrix(u, v, dt)
-        eps = _solve(five_point(*mats), eps_old * (gr.dx * gr.dy / dt), x0=x0)
+        eps = _solve_5pt(*mats, eps_old * (gr.dx * gr.dy / dt), x0=x0)
         return np.maximum(eps, 0.0) if np.any(eps < 0.0) and np.min(eps) > -1e-14 else eps
 
     def _eps_correction(self, pr, eps, eps_old, u, v, du, dv, dt):
@@ -650,7 +513,7 @@ class BinModel:
         a_w = a_w + dfx[:, :-1] * np.pad(k[:, :-1], ((0, 0), (1, 0)))
         a_n = a_n + dfy[1:] * np.pad(k[1:], ((0, 1), (0, 0)))
         a_s = a_s + dfy[:-1] * np.pad(k[:-1], ((1, 0), (0, 0)))
-        e = _solve(five_point(a_p, a_w, a_e, a_s, a_n), -resid)
+        e = _solve_5pt(a_p, a_w, a_e, a_s, a_n, -resid)
         ke = k * e
         u_c = np.zeros_like(u)
         u_c[:, 1:-1] = -du[:, 1:-1] * dy * (ke[:, 1:] - ke[:, :-1])
@@ -717,7 +580,7 @@ class BinModel:
             b = np.where(packed, num.theta_floor, b)
             for arr in (a_w, a_e, a_s, a_n):
                 arr[packed] = 0.0
-        theta = _solve(five_point(a_p, a_w, a_e, a_s, a_n), b, x0=self.theta)  # start: the iterate
+        theta = _solve_5pt(a_p, a_w, a_e, a_s, a_n, b, x0=self.theta)  # start: the iterate
         return np.maximum(theta, num.theta_floor)
 
     def _theta_walls(self, a_p, b, eps, th_star, u, v):
@@ -749,6 +612,9 @@ class BinModel:
         eps, theta, u, v = eps_old.copy(), theta_old.copy(), u_old.copy(), v_old.copy()
         v_hist = [v]
         self._eps_mask = eps_old
+        self.outer_history = []   # (d_eps, d_vel) per outer iteration of this try (diagnostics)
+        accel = Anderson(num.anderson_depth) if num.anderson_depth > 0 else None
+        vref = max(float(np.max(np.abs(v_old))), float(np.max(np.abs(u_old))), self.v_scale)
         for k in range(1, num.max_outer + 1):
             pr = self._properties(eps, theta, u, v)
             u_s, du = self._solve_u(pr, eps, theta, u, v, u_old, dt)
@@ -771,14 +637,41 @@ class BinModel:
             # fall reaches over one cell, so a bed at rest does not demand absolute zero changes
             vmax = max(float(np.max(np.abs(v_new))), float(np.max(np.abs(u_new))), self.v_scale)
             d_vel = max(float(np.max(np.abs(v_new - v))), float(np.max(np.abs(u_new - u)))) / vmax
-            eps, theta, u, v = eps_new, theta_new, u_new, v_new
-            v_hist.append(v)
+            v_hist.append(v_new)
+            self.outer_history.append((d_eps, d_vel))
             if k >= 2 and d_eps < num.tol_eps and d_vel < num.tol_vel:
-                return eps, theta, u, v, k, pr
+                # the images of the last pass: eps_new is the transport of (u_new, v_new), so
+                # the step conserves mass exactly whatever mixing led here
+                return eps_new, theta_new, u_new, v_new, k, pr
+            if accel is None:
+                eps, theta, u, v = eps_new, theta_new, u_new, v_new
+            else:
+                eps, u, v = self._mix(accel, (eps, u, v), (eps_new, u_new, v_new), vref)
+                theta = theta_new
         dvv = np.abs(v_hist[-1] - v_hist[-2]) if len(v_hist) > 1 else np.zeros(1)
         loc = np.unravel_index(int(np.argmax(dvv)), dvv.shape)
         self.fail_reason = f"not converged: d_eps={d_eps:.2e} d_vel={d_vel:.2e} v-face {loc} v={[float(x[loc]) for x in v_hist[-4:]]}"
         return None
+
+    def _mix(self, accel, fields, images, vref):
+        """Anderson-mixed next iterate of (eps, u, v); each field scaled by its convergence
+        tolerance so the least-squares problem weighs them as the convergence test does."""
+        num = self.num
+        scales = (1.0 / num.tol_eps, 1.0 / (num.tol_vel * vref), 1.0 / (num.tol_vel * vref))
+        x = np.concatenate([f.ravel() * s for f, s in zip(fields, scales)])
+        g = np.concatenate([f.ravel() * s for f, s in zip(images, scales)])
+        y = accel.mix(x, g)
+        out, k = [], 0
+        for f, s in zip(images, scales):
+            out.append(y[k:k + f.size].reshape(f.shape) / s)
+            k += f.size
+        eps, u, v = out
+        # a mix is a trial iterate: keep it admissible (eps in [0, eps_cap), the outflow rule)
+        np.clip(eps, 0.0, np.nextafter(num.eps_cap, 0.0), out=eps)
+        u[:, 0] = u[:, -1] = 0.0
+        u[self.u_wall] = 0.0
+        self._outflow_rule(u, v)
+        return eps, u, v
 
     def _outflow_rule(self, u, v):
         """No re-entry through the outflow boundary and the open top; a bed surface only rises.
