@@ -47,6 +47,7 @@ class BinNumerics(Frozen):
     max_outer: int = Field(40, ge=2, description="outer iterations before a step is rejected")
     easy_outer: int = Field(8, ge=1, description="a step converged within this many iterations lets dt grow")
     ur_vel: float = Field(0.5, gt=0.0, le=1.0, description="under-relaxation of the velocities between outer iterations (MFIX UR_FAC) [-]")
+    anderson_depth: int = Field(0, ge=0, le=20, description="Anderson acceleration of the outer iterations: how many past passes are mixed (0: plain iterations) [-]")
     tol_eps: float = Field(1e-5, gt=0.0, description="converged when eps changes less than this between iterations [-]")
     tol_vel: float = Field(1e-3, gt=0.0, description="... and velocities less than this (relative to the largest) [-]")
     eps_dilute: float = Field(1e-4, gt=0.0, lt=0.1, description="faces with less solids carry no momentum (dilute limit) [-]")
