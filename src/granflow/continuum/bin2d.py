@@ -35,6 +35,7 @@ import numpy as np
 from granflow import closures
 from granflow.api import register_runner
 from granflow.continuum.anderson import Anderson
+from granflow.continuum.stencil import INNER_RTOL
 from granflow.continuum.stencil import solve as _solve_5pt
 
 #: columns of the recorded time series
@@ -454,7 +455,7 @@ class BinModel:
         a_n = np.where(ina, 0.0 if link_n is None else link_n, a_n)
         a_s[0] = 0.0
         a_n[-1] = 0.0
-        x = _solve_5pt(a_p, a_w, a_e, a_s, a_n, b, x0=x_prev)
+        x = _solve_5pt(a_p, a_w, a_e, a_s, a_n, b, x0=x_prev, rtol=INNER_RTOL)
         d = np.where(active, 1.0 / a_p, 0.0)   # e_f / A_f of MFIX's calc_e: velocity per unit force
         return x, d
 
@@ -513,7 +514,7 @@ class BinModel:
         a_w = a_w + dfx[:, :-1] * np.pad(k[:, :-1], ((0, 0), (1, 0)))
         a_n = a_n + dfy[1:] * np.pad(k[1:], ((0, 1), (0, 0)))
         a_s = a_s + dfy[:-1] * np.pad(k[:-1], ((1, 0), (0, 0)))
-        e = _solve_5pt(a_p, a_w, a_e, a_s, a_n, -resid)
+        e = _solve_5pt(a_p, a_w, a_e, a_s, a_n, -resid, rtol=INNER_RTOL)
         ke = k * e
         u_c = np.zeros_like(u)
         u_c[:, 1:-1] = -du[:, 1:-1] * dy * (ke[:, 1:] - ke[:, :-1])
@@ -580,7 +581,7 @@ class BinModel:
             b = np.where(packed, num.theta_floor, b)
             for arr in (a_w, a_e, a_s, a_n):
                 arr[packed] = 0.0
-        theta = _solve_5pt(a_p, a_w, a_e, a_s, a_n, b, x0=self.theta)  # start: the iterate
+        theta = _solve_5pt(a_p, a_w, a_e, a_s, a_n, b, x0=self.theta, rtol=INNER_RTOL)  # start: the iterate
         return np.maximum(theta, num.theta_floor)
 
     def _theta_walls(self, a_p, b, eps, th_star, u, v):

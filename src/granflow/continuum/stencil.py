@@ -22,6 +22,10 @@ import scipy.sparse.linalg as spla
 #: direct solve takes over (each BiCGSTAB iteration costs far less than an LU factorisation).
 IT_RTOL = 1e-13
 IT_MAXITER = 60
+#: the looser tolerance of solves inside the outer iterations whose error the next outer pass
+#: corrects anyway (momentum, the eps correction, Theta): six orders below the outer
+#: tolerances. The eps transport keeps IT_RTOL: its residual is the step's mass error.
+INNER_RTOL = 1e-9
 #: counts of the solves that went iterative / fell back to the direct solve (diagnostics)
 SOLVE_STATS = {"iterative": 0, "direct": 0}
 
@@ -80,20 +84,22 @@ def _solve_direct(a, rhs):
 
 @numba.njit(cache=True)
 def _apply(cw, ce, cs, cn, x, y):
-    """y = x - cW x_W - cE x_E - cS x_S - cN x_N (the Jacobi-scaled operator, unit diagonal)."""
+    """y = x - cW x_W - cE x_E - cS x_S - cN x_N (the Jacobi-scaled operator, unit diagonal);
+    neighbours outside the grid are dropped. Row by row, without branches in the inner loop."""
     nr, nc = x.shape
     for j in range(nr):
         for i in range(nc):
-            acc = x[j, i]
-            if i > 0:
-                acc -= cw[j, i] * x[j, i - 1]
-            if i < nc - 1:
-                acc -= ce[j, i] * x[j, i + 1]
-            if j > 0:
-                acc -= cs[j, i] * x[j - 1, i]
-            if j < nr - 1:
-                acc -= cn[j, i] * x[j + 1, i]
-            y[j, i] = acc
+            y[j, i] = x[j, i]
+        for i in range(1, nc):
+            y[j, i] -= cw[j, i] * x[j, i - 1]
+        for i in range(nc - 1):
+            y[j, i] -= ce[j, i] * x[j, i + 1]
+        if j > 0:
+            for i in range(nc):
+                y[j, i] -= cs[j, i] * x[j - 1, i]
+        if j < nr - 1:
+            for i in range(nc):
+                y[j, i] -= cn[j, i] * x[j + 1, i]
 
 
 @numba.njit(cache=True)
@@ -177,19 +183,19 @@ def _bicgstab_stencil(a_p, a_w, a_e, a_s, a_n, b, x0, rtol, maxiter):
     return x, info, np.sqrt(_dot(r, r)) / bnorm
 
 
-def solve(a_p, a_w, a_e, a_s, a_n, b, x0=None):
+def solve(a_p, a_w, a_e, a_s, a_n, b, x0=None, rtol=IT_RTOL):
     """Solve the 5-point system (all arrays of the grid's shape); returns x of that shape.
 
     BiCGSTAB first (from ``x0``, e.g. the current outer iterate), accepted when its true scaled
-    residual is within 10 IT_RTOL; otherwise the sparse LU. Deterministic (serial, no random
+    residual is within 10 ``rtol``; otherwise the sparse LU. Deterministic (serial, no random
     start), so a resumed run repeats the same steps bit for bit.
     """
     arrays = [np.ascontiguousarray(a, dtype=np.float64) for a in (a_p, a_w, a_e, a_s, a_n, b)]
     a_p, a_w, a_e, a_s, a_n, b = arrays
     if np.all(a_p > 0.0) and all(np.all(np.isfinite(a)) for a in arrays):
         guess = np.zeros_like(b) if x0 is None else np.ascontiguousarray(x0, dtype=np.float64).reshape(b.shape)
-        x, info, res = _bicgstab_stencil(a_p, a_w, a_e, a_s, a_n, b, guess, IT_RTOL, IT_MAXITER)
-        if info == 0 and res <= 10.0 * IT_RTOL and np.all(np.isfinite(x)):
+        x, info, res = _bicgstab_stencil(a_p, a_w, a_e, a_s, a_n, b, guess, rtol, IT_MAXITER)
+        if info == 0 and res <= 10.0 * rtol and np.all(np.isfinite(x)):
             SOLVE_STATS["iterative"] += 1
             return x
     SOLVE_STATS["direct"] += 1
