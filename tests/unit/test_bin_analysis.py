@@ -99,3 +99,20 @@ def test_orifice_is_centred_to_half_a_cell(d_o, n_open, offset):
 def test_bin_case_refuses_impossible_values(override, key):
     with pytest.raises(InputError, match=key):
         load_case("cases/bin_ss.toml", [override])
+
+
+@pytest.mark.parametrize("preset", ["full", "quick", "tiny"])
+def test_every_case_of_every_beverloo_preset_resolves(preset):
+    # the full preset is run only by hand (hours): its cases must at least load and be what
+    # the study says (8 main runs, 4 capped, the fill check, both models on three grids)
+    from granflow.studies.beverloo import GRIDS, ORIFICES, study_cases
+
+    entries = study_cases(preset, cap=10.0, checks=True)
+    roles = [e[3] for e in entries]
+    assert roles.count("main") == 2 * len(ORIFICES)
+    assert roles.count("cap") == len(ORIFICES)
+    assert roles.count("fill") == 1
+    assert roles.count("grid") == 2 * len(GRIDS)
+    grids = {(e[2].numerics.dx, e[2].numerics.dy) for e in entries if e[3] == "grid"}
+    assert grids == set(GRIDS)
+    assert all(e[2].frictional.mu_f_max == 10.0 for e in entries if e[3] == "cap")

@@ -53,6 +53,9 @@ def cases_dir() -> Path:
 #: cells on each): the plateau W of S-S and S-R-O on three grids
 GRIDS = ((0.01, 0.02), (0.005, 0.01), (0.0025, 0.005))
 GRID_ORIFICE = 0.02
+#: free-fall chamber of the grid runs [m]: a whole number of cells of every dy in GRIDS (the
+#: shipped 2.5 cm is not one of 2 cm)
+GRID_EXTENSION = 0.04
 
 
 def study_cases(preset="quick", cap=None, checks=None):
@@ -82,7 +85,8 @@ def study_cases(preset="quick", cap=None, checks=None):
             "geometry.orifice=0.016", f"geometry.fill_height={fill}", f"name=bin_ss_16mm_fill{round(fill * 100)}cm"]), "fill"))
         for model, fname in MODELS.items():
             for dx, dy in GRIDS:
-                sets = base + [f"geometry.orifice={GRID_ORIFICE}", f"numerics.dx={dx}", f"numerics.dy={dy}",
+                sets = base + [f"geometry.orifice={GRID_ORIFICE}", f"geometry.extension={GRID_EXTENSION}",
+                               f"numerics.dx={dx}", f"numerics.dy={dy}",
                                f"name=bin_{_tag(model)}_20mm_dx{dx * 1000:g}mm_dy{dy * 1000:g}mm"]
                 out.append((model, GRID_ORIFICE, load_case(cases_dir() / fname, sets), "grid"))
     return out
