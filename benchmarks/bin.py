@@ -66,7 +66,7 @@ def main(argv=None):
             f"W = {m.w_now:.2f} kg/(s m) at t = {m.time:.3f} s), OpenFOAM twoPhaseEulerFoam {lo:.0f}-{hi:.0f} s "
             f"(QUOTED from NUMERICS.md section 6, not re-run: not installed here; it never reached a plateau), "
             f"ratio {lo / rate:.2f}-{hi / rate:.2f} | {stamp} | {machine} | timed t = {args.warmup}-{args.warmup + args.t_sim} s, "
-            f"serial SuperLU, load average {load0:.1f} -> {os.getloadavg()[0]:.1f} (machine shared) | {cmd}")
+            f"numba BiCGSTAB with SuperLU fallback, load average {load0:.1f} -> {os.getloadavg()[0]:.1f} (machine shared) | {cmd}")
         print(lines[-1], flush=True)
     if not args.no_append:
         with open(HERE / "RESULTS.md", "a") as fh:
