@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 
 from granflow.continuum.bin2d import BinGrid
-from granflow.continuum.stencil import five_point
 from granflow.continuum.bin_analysis import beverloo_c, checkerboard_ratio, detect_plateau, windowed_rate
 from granflow.errors import InputError
 from granflow.io.case import load_case
@@ -57,28 +56,6 @@ def test_fit_beverloo_recovers_c_and_the_exponent():
     # W ~ D^1.9 gives exponent 1.9 (the paper's S-R-O value)
     _, _, b19, _ = fit_beverloo(d, 3.0 * d**1.9, rho_b)
     assert b19 == pytest.approx(1.9, rel=1e-10)
-
-
-def test_five_point_matches_a_dense_assembly():
-    rng = np.random.default_rng(1)
-    nr, nc = 4, 3
-    a_w, a_e, a_s, a_n = (rng.random((nr, nc)) for _ in range(4))
-    a_w[:, 0] = a_e[:, -1] = a_s[0] = a_n[-1] = 0.0
-    a_p = 5.0 + rng.random((nr, nc))
-    dense = np.zeros((nr * nc, nr * nc))
-    for j in range(nr):
-        for i in range(nc):
-            k = j * nc + i
-            dense[k, k] = a_p[j, i]
-            if i > 0:
-                dense[k, k - 1] = -a_w[j, i]
-            if i < nc - 1:
-                dense[k, k + 1] = -a_e[j, i]
-            if j > 0:
-                dense[k, k - nc] = -a_s[j, i]
-            if j < nr - 1:
-                dense[k, k + nc] = -a_n[j, i]
-    assert np.array_equal(five_point(a_p, a_w, a_e, a_s, a_n).toarray(), dense)
 
 
 @pytest.mark.parametrize("d_o, n_open, offset", [(0.014, 7, 0.001), (0.016, 8, 0.0), (0.0, 0, 0.0)])

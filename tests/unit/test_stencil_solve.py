@@ -32,6 +32,14 @@ def _system(rng, nr, nc, dominance):
     return a_p, a_w, a_e, a_s, a_n, b
 
 
+def test_five_point_matrix_is_the_dense_assembly():
+    rng = np.random.default_rng(1)
+    a_p, a_w, a_e, a_s, a_n, _ = _system(rng, 4, 3, dominance=5.0)
+    # out-of-grid coefficients are nonzero here: five_point drops them, _dense never reads them
+    dense = _dense(a_p, a_w, a_e, a_s, a_n)
+    assert np.array_equal(stencil.five_point(a_p, a_w, a_e, a_s, a_n).toarray(), dense)
+
+
 @pytest.mark.parametrize("shape", [(7, 5), (30, 12), (1, 9)])
 def test_iterative_solve_matches_dense(shape):
     rng = np.random.default_rng(3)
