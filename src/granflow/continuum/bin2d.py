@@ -18,6 +18,10 @@ as MFIX does for solids in vacuum (NUMERICS.md section 1):
    implicitly, Johnson-Jackson wall fluxes (eq 16).
 
 The step is rejected and retried with half the time step when the iterations do not converge.
+With ``numerics.anderson_depth > 0`` the iterate (eps, u, v) passed from one outer iteration to
+the next is Anderson-mixed (``continuum/anderson.py``); the accepted step is always the image of
+a plain pass, so mixing changes how fast the iterations converge, not what they converge to.
+Every linear system is a 5-point one, solved by ``continuum/stencil.py``.
 
 Geometry (DESIGN.md section 3): the bin 0 <= x <= width, 0 <= y <= height, side walls and a
 bottom plate at y = 0 with Johnson-Jackson conditions (eq 15, or no-slip), a centred orifice,
