@@ -93,3 +93,19 @@ def test_every_case_of_every_beverloo_preset_resolves(preset):
     grids = {(e[2].numerics.dx, e[2].numerics.dy) for e in entries if e[3] == "grid"}
     assert grids == set(GRIDS)
     assert all(e[2].frictional.mu_f_max == 10.0 for e in entries if e[3] == "cap")
+
+
+def test_check_lines_recover_order_and_grid_limit_of_a_known_sequence():
+    # W(h) = W_inf + c h^p on grids refined by 2: the Richardson step must give back p and
+    # W_inf exactly (p = 1.5, W_inf = 10, c = 4: an analytic sequence, not a run)
+    from granflow.studies.beverloo import GRIDS, check_lines
+
+    def row(model, role, dx, dy, w, fill=0.8, d_o=0.02):
+        return dict(model=model, role=role, dx=dx, dy=dy, W=w, W_err=0.01, found=True, fill=fill, D_o=d_o, cells=1)
+
+    rows = [row("S-S", "grid", dx, dy, 10.0 + 4.0 * (dx / GRIDS[-1][0]) ** 1.5) for dx, dy in GRIDS]
+    rows += [row("S-S", "main", 0.002, 0.005, 12.0, d_o=0.016), row("S-S", "fill", 0.002, 0.005, 12.6, fill=0.53, d_o=0.016)]
+    text = "\n".join(check_lines(rows))
+    assert "observed order 1.50" in text
+    assert "W = 10.00 kg/(s m)" in text
+    assert "ratio 1.050" in text

@@ -215,19 +215,23 @@ def _fig2(rows, fits, path, preset):
 
 
 def _tables(rows, fits, out_dir, preset, cap):
-    csv_path, md_path = out_dir / "beverloo.csv", out_dir / "beverloo.md"
-    with open(csv_path, "w", newline="") as fh:
-        wr = csv.writer(fh)
-        wr.writerow(["model", "role", "dx_m", "dy_m", "fill_m", "D_o_m", "plateau_found", "W_kg_per_s_m", "W_stderr", "plateau_t0_s", "plateau_t1_s",
-                     "C_run", "eps_reached", "cap_active_s", "wall_s"])
-        for r in rows:
-            wr.writerow([r["model"], r["role"], r["dx"], r["dy"], r["fill"], r["D_o"], int(r["found"]), r["W"], r["W_err"], r["t0"], r["t1"], r["C"],
-                         r["eps_reached"], r["cap_time"], r["wall"]])
-        wr.writerow([])
-        wr.writerow(["model", "C_fit", "C_ci95", "exponent", "exponent_ci95", "C_paper", "exponent_paper"])
-        for model, (c, c_ci, b, b_ci) in fits.items():
-            pc, pb = PAPER.get(model, (math.nan, math.nan))
-            wr.writerow([model, c, c_ci, b, b_ci, pc, pb])
+    import io
+
+    from granflow.io.atomic import write_text
+
+    buf = io.StringIO(newline="")
+    wr = csv.writer(buf)
+    wr.writerow(["model", "role", "dx_m", "dy_m", "fill_m", "D_o_m", "plateau_found", "W_kg_per_s_m", "W_stderr", "plateau_t0_s", "plateau_t1_s",
+                 "C_run", "eps_reached", "cap_active_s", "wall_s"])
+    for r in rows:
+        wr.writerow([r["model"], r["role"], r["dx"], r["dy"], r["fill"], r["D_o"], int(r["found"]), r["W"], r["W_err"], r["t0"], r["t1"], r["C"],
+                     r["eps_reached"], r["cap_time"], r["wall"]])
+    wr.writerow([])
+    wr.writerow(["model", "C_fit", "C_ci95", "exponent", "exponent_ci95", "C_paper", "exponent_paper"])
+    for model, (c, c_ci, b, b_ci) in fits.items():
+        pc, pb = PAPER.get(model, (math.nan, math.nan))
+        wr.writerow([model, c, c_ci, b, b_ci, pc, pb])
+    csv_path = write_text(out_dir / "beverloo.csv", buf.getvalue())
     lines = [f"# Beverloo study ({PRESET_NOTE[preset]})", "",
              "W per unit depth; C from W = C rho_B g^0.5 D_o^1.5 (rho_B = fill eps x rho_s); exponent b from",
              "a log-log fit W ~ D_o^b; intervals 95 % (t) from the fit's residuals (the plateau scatter,",
@@ -244,6 +248,15 @@ def _tables(rows, fits, out_dir, preset, cap):
         lines.append(f"| {r['model']} | {100 * r['D_o']:.1f} | {'yes' if r['found'] else 'NO'} | "
                      f"{r['W']:.2f} +- {r['W_err']:.2f} | {r['t0']:.2f}-{r['t1']:.2f} | {r['C']:.3f} | "
                      f"{r['eps_reached']:.4f} | {r['wall']:.0f} |")
+    lines += check_lines(rows, cap)
+    md_path = write_text(out_dir / "beverloo.md", "\n".join(lines) + "\n")
+    return [csv_path, md_path]
+
+
+def check_lines(rows, cap=None):
+    """Markdown lines of the cap ratios, the fill-height check and the grid convergence of the
+    plateau W (with the observed order and a Richardson estimate), from the study's rows."""
+    lines = []
     if cap is not None:
         ratios = []
         for d_o in ORIFICES:
@@ -279,5 +292,4 @@ def _tables(rows, fits, out_dir, preset, cap):
                              f"W = {w_ext:.2f} kg/(s m) (finest grid {w[2]:.2f}, {100 * (w[2] / w_ext - 1):.0f} % above)")
             elif len(w) == 3:
                 lines.append(f"- {model}: W does not converge monotonically at these grids ({w})")
-    md_path.write_text("\n".join(lines) + "\n")
-    return [csv_path, md_path]
+    return lines

@@ -90,6 +90,7 @@ def beverloo_section(study, cap):
     for r in main:
         lines.append(f"| {r['model']} | {r['D_o'] * 100:.1f} | {'yes' if r['found'] else 'NO'} | {_fmt(r['W'])} | "
                      f"{_fmt(r['C'])} | {_fmt(r['eps_reached'], '.4f')} | {_fmt(float(r['wall']), '.0f')} |")
+    lines += bv.check_lines(study.rows)    # the fill-height and grid checks, where the preset has them
     reading = []
     ss, sro = study.fits.get("S-S"), study.fits.get("S-R-O")
     if ss and sro:
