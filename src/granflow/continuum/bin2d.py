@@ -911,12 +911,13 @@ def run_case(case, options):
         sim.resume()
     if not options.quiet:
         gr = model.grid
+        # measured (benchmarks/RESULTS.md, full-preset runs): wall s per simulated s per cell at
+        # 8200 cells, alone on a core -> beside another run on 2 shared cores
+        lo, hi = (0.036, 0.057) if model.srO else (0.009, 0.025)
+        cost = gr.nx * gr.ny * case.output.t_end / 60.0
         print(f"bin {case.name}: {gr.nx} x {gr.ny} = {gr.nx * gr.ny} cells, t_end = {case.output.t_end} s, "
               f"dt {case.numerics.dt_initial:.0e}..{case.numerics.dt_max:.0e} s (adaptive); "
-              # measured (benchmarks/RESULTS.md): ~0.02 (S-S) to ~0.066 (S-R-O) wall s per simulated s
-              # per cell at 8200 cells on 2 shared cores, in the start-up phase
-              f"roughly {0.02 * gr.nx * gr.ny * case.output.t_end / 60:.1f}-"
-              f"{0.066 * gr.nx * gr.ny * case.output.t_end / 60:.1f} min of wall time")
+              f"roughly {lo * cost:.1f}-{hi * cost:.1f} min of wall time")
     t0 = _time.perf_counter()
     sim.run()
     return to_dataset(model, _time.perf_counter() - t0)
