@@ -109,3 +109,18 @@ def test_check_lines_recover_order_and_grid_limit_of_a_known_sequence():
     assert "observed order 1.50" in text
     assert "W = 10.00 kg/(s m)" in text
     assert "ratio 1.050" in text
+
+
+def test_cap_lines_give_the_ratio_or_say_there_is_no_plateau():
+    from granflow.studies.beverloo import check_lines
+
+    def row(role, d_o, w, found=True, wt=(0.0,)):
+        return dict(model="S-S" if role != "cap" else "S-S cap 10 Pa s", role=role, D_o=d_o, W=w, W_err=0.1,
+                    found=found, Wt=np.array([np.nan, *wt]), fill=0.8, dx=0.002, dy=0.005)
+
+    rows = [row("main", 0.014, 10.0), row("cap", 0.014, 15.0),
+            row("main", 0.016, 12.0), row("cap", 0.016, np.nan, found=False, wt=(20.0, 30.0, 24.0)),
+            row("fill", 0.016, 99.0)]     # the fill check is no reference for the cap
+    text = "\n".join(check_lines(rows, cap=10.0))
+    assert "D_o = 1.4 cm: W_capped / W = 1.50" in text
+    assert "D_o = 1.6 cm: the capped run has no plateau" in text and "peak W / W = 2.50" in text

@@ -253,19 +253,35 @@ def _tables(rows, fits, out_dir, preset, cap):
     return [csv_path, md_path]
 
 
+def cap_pairs(rows):
+    """(D_o, uncapped S-S row, capped S-S row) for every orifice with both, the uncapped one on a
+    plateau."""
+    out = []
+    for d_o in ORIFICES:
+        a = [r for r in rows if r["model"] == "S-S" and r["role"] == "main" and r["D_o"] == d_o]
+        b = [r for r in rows if r["role"] == "cap" and r["D_o"] == d_o]
+        if a and b and a[0]["found"]:
+            out.append((d_o, a[0], b[0]))
+    return out
+
+
+def peak_w(row):
+    """Largest windowed discharge rate of a run [kg/(s m)]."""
+    return float(np.nanmax(row["Wt"]))
+
+
 def check_lines(rows, cap=None):
     """Markdown lines of the cap ratios, the fill-height check and the grid convergence of the
     plateau W (with the observed order and a Richardson estimate), from the study's rows."""
     lines = []
     if cap is not None:
-        ratios = []
-        for d_o in ORIFICES:
-            a = [r for r in rows if r["model"] == "S-S" and r["D_o"] == d_o]
-            b = [r for r in rows if r["model"].startswith("S-S cap") and r["D_o"] == d_o]
-            if a and b and a[0]["found"] and b[0]["found"]:
-                ratios.append((d_o, b[0]["W"] / a[0]["W"]))
         lines += ["", f"Viscosity cap mu_f_max = {cap:g} Pa s on S-S (paper: 10 Pa s about doubled W):"]
-        lines += [f"- D_o = {100 * d:.1f} cm: W_capped / W = {q:.2f}" for d, q in ratios]
+        for d_o, ref, capped in cap_pairs(rows):
+            if capped["found"]:
+                lines.append(f"- D_o = {100 * d_o:.1f} cm: W_capped / W = {capped['W'] / ref['W']:.2f}")
+            else:
+                lines.append(f"- D_o = {100 * d_o:.1f} cm: the capped run has no plateau (W changes as the bed "
+                             f"drains); its peak W / W = {peak_w(capped) / ref['W']:.2f}")
     fill_rows = [r for r in rows if r["role"] == "fill"]
     if fill_rows:
         f = fill_rows[0]

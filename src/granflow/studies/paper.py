@@ -100,17 +100,17 @@ def beverloo_section(study, cap):
                        f"every orifice (the paper: slower); C = {_fmt(ss[0])} (S-S) and {_fmt(sro[0])} (S-R-O) "
                        f"against the paper's 1.08 and 0.61; exponents {_fmt(ss[2])} and {_fmt(sro[2])} against "
                        f"1.4 and 1.9.")
-    capped = [r for r in study.rows if r["role"] == "cap"]
-    if capped:
-        ratios = []
-        for r in capped:
-            ref = next((q for q in main if q["model"] == "S-S" and q["D_o"] == r["D_o"]), None)
-            if ref and ref["found"] and r["found"]:
-                ratios.append(r["W"] / ref["W"])
-        if ratios:
-            reading.append(f"Capping mu_f at {cap:g} Pa s (100 poise) multiplies the S-S plateau rate by "
-                           f"{_fmt(min(ratios))} to {_fmt(max(ratios))} (mean {_fmt(float(np.mean(ratios)))}) over "
-                           f"the orifices; the paper reports about 2.")
+    pairs = bv.cap_pairs(study.rows)
+    ratios = [c["W"] / r["W"] for _, r, c in pairs if c["found"]]
+    if ratios:
+        reading.append(f"Capping mu_f at {cap:g} Pa s (100 poise) multiplies the S-S plateau rate by "
+                       f"{_fmt(min(ratios))} to {_fmt(max(ratios))} (mean {_fmt(float(np.mean(ratios)))}) over "
+                       f"the orifices; the paper reports about 2.")
+    peaks = [bv.peak_w(c) / r["W"] for _, r, c in pairs if not c["found"]]
+    if peaks:
+        reading.append(f"{len(peaks)} of the {len(pairs)} capped runs reach no plateau: their rate keeps changing as "
+                       f"the bed drains, like a liquid's; their peak rate is {_fmt(min(peaks))} to {_fmt(max(peaks))} "
+                       f"times the uncapped plateau.")
     missing = [r for r in main if not r["found"]]
     if missing:
         reading.append(f"{len(missing)} of {len(main)} runs found no plateau: their W does not enter the fits.")
