@@ -617,7 +617,6 @@ class BinModel:
         eps, theta, u, v = eps_old.copy(), theta_old.copy(), u_old.copy(), v_old.copy()
         v_hist = [v]
         self._eps_mask = eps_old
-        self.outer_history = []   # (d_eps, d_vel) per outer iteration of this try (diagnostics)
         accel = Anderson(num.anderson_depth) if num.anderson_depth > 0 else None
         vref = max(float(np.max(np.abs(v_old))), float(np.max(np.abs(u_old))), self.v_scale)
         for k in range(1, num.max_outer + 1):
@@ -643,7 +642,6 @@ class BinModel:
             vmax = max(float(np.max(np.abs(v_new))), float(np.max(np.abs(u_new))), self.v_scale)
             d_vel = max(float(np.max(np.abs(v_new - v))), float(np.max(np.abs(u_new - u)))) / vmax
             v_hist.append(v_new)
-            self.outer_history.append((d_eps, d_vel))
             if k >= 2 and d_eps < num.tol_eps and d_vel < num.tol_vel:
                 # the images of the last pass: eps_new is the transport of (u_new, v_new), so
                 # the step conserves mass exactly whatever mixing led here
@@ -673,8 +671,7 @@ class BinModel:
         eps, u, v = out
         # a mix is a trial iterate: keep it admissible (eps in [0, eps_cap), the outflow rule)
         np.clip(eps, 0.0, np.nextafter(num.eps_cap, 0.0), out=eps)
-        u[:, 0] = u[:, -1] = 0.0
-        u[self.u_wall] = 0.0
+        u[self.u_wall] = 0.0          # the side walls and the channel's solid cells
         self._outflow_rule(u, v)
         return eps, u, v
 
