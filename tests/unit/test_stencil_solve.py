@@ -77,3 +77,23 @@ def test_zero_right_hand_side_gives_zero():
     a_p, a_w, a_e, a_s, a_n, _ = _system(rng, 5, 5, dominance=1.0)
     x = stencil.solve(a_p, a_w, a_e, a_s, a_n, np.zeros((5, 5)), x0=np.ones((5, 5)))
     assert np.array_equal(x, np.zeros((5, 5)))
+
+
+@pytest.mark.parametrize("strong", ["x", "y"])
+def test_anisotropic_diffusion_stays_iterative(strong):
+    # a diffusion-dominated system coupled 1000x more strongly along one direction (the bin's
+    # conduction and viscous terms: dy/dx = 2.5, and packed columns along y): the line
+    # preconditioner solves the strong direction exactly, so BiCGSTAB converges to 1e-13
+    # within IT_MAXITER instead of falling back to the LU. Expected: the dense solve.
+    rng = np.random.default_rng(7)
+    nr, nc = 40, 30
+    big, small = 1000.0 * (1.0 + 0.1 * rng.random((nr, nc))), 1.0 + 0.1 * rng.random((nr, nc))
+    a_w = a_e = big if strong == "x" else small
+    a_s = a_n = small if strong == "x" else big
+    a_p = a_w + a_e + a_s + a_n + 1.0
+    b = rng.standard_normal((nr, nc))
+    before = dict(stencil.SOLVE_STATS)
+    x = stencil.solve(a_p, a_w, a_e, a_s, a_n, b)
+    assert stencil.SOLVE_STATS["iterative"] == before["iterative"] + 1
+    ref = np.linalg.solve(_dense(a_p, a_w, a_e, a_s, a_n), b.ravel()).reshape(b.shape)
+    assert np.max(np.abs(x - ref)) <= 1e-10 * np.max(np.abs(ref))

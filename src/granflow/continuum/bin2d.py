@@ -168,6 +168,7 @@ class BinModel:
         self.mass_top = 0.0
         self.last_outer = 0
         self.rejections = 0
+        self.dt_fail = np.inf         # the last time step whose outer iterations failed [s]
         self.eps_reached = float(self.eps.max())
         self.cap_cell_seconds = 0.0   # sum over steps of (cells with mu_f capped) * dt
         self.cap_time = 0.0           # simulated time with any cell capped
@@ -715,6 +716,7 @@ class BinModel:
             if res is not None:
                 break
             self.rejections += 1
+            self.dt_fail = dt
             dt *= 0.5
             if dt < num.dt_min:
                 raise RuntimeError(f"time step fell below dt_min = {num.dt_min} s at t = {self.time:.6g} s")
@@ -743,8 +745,12 @@ class BinModel:
         self.n_capped = n_cap
         self._record(dt)
         self.last_dt = dt
+        # the step grows while the iterations converge easily, but not back to the size that
+        # failed last: a rejected step costs max_outer passes, more than several easy steps
+        # save. The memory fades by 2 % a step, so dt probes upward again as the flow changes.
+        self.dt_fail *= 1.02
         if k <= num.easy_outer:
-            dt *= 1.25
+            dt = max(dt, min(1.25 * dt, 0.8 * self.dt_fail))
         elif k > 0.75 * num.max_outer:
             dt *= 0.8
         self.dt = min(dt, num.dt_max)
@@ -782,7 +788,7 @@ class BinModel:
         return self._properties(self.eps, self.theta, self.u, self.v)["p"]
 
     _STATE_KEYS = ("eps", "theta", "u", "v", "time", "iteration", "dt", "mass_orifice", "mass_bottom",
-                   "mass_top", "rejections", "eps_reached", "cap_cell_seconds", "cap_time", "w_now",
+                   "mass_top", "rejections", "dt_fail", "eps_reached", "cap_cell_seconds", "cap_time", "w_now",
                    "series", "snap_t", "snap_eps", "snap_u", "snap_v", "snap_theta", "mass_initial")
 
     def state(self) -> dict:
@@ -791,7 +797,8 @@ class BinModel:
 
     def load_state(self, state: dict) -> None:
         for k in self._STATE_KEYS:
-            val = state[k]
+            # a checkpoint written before dt_fail existed resumes with no failure remembered
+            val = state.get(k, np.inf) if k == "dt_fail" else state[k]
             if isinstance(getattr(self, k), np.ndarray):
                 setattr(self, k, np.array(val, dtype=float))
             elif k in ("iteration", "rejections"):

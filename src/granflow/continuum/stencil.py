@@ -6,9 +6,13 @@ Every equation of ``bin2d`` (u, v, the eps correction, the eps transport, Theta)
 
 with coefficients that point out of the grid equal to zero. All of them are diagonally dominant
 M-matrices (by rows: momentum, Theta; by columns: transport, eps correction) with a large
-V/dt or mass/dt diagonal, so Jacobi-scaled BiCGSTAB converges in a handful of iterations.
-It runs here on the coefficient arrays themselves (a numba kernel: no sparse matrix is built,
-no Python call per iteration), and a sparse LU takes over when it does not converge.
+V/dt or mass/dt diagonal. Where diffusion dominates the diagonal (granular conduction through a
+nearly empty region, viscous terms in the dense bed) the coupling is anisotropic (dy/dx = 2.5
+on the shipped grid), and plain Jacobi-scaled BiCGSTAB needed more than 60 iterations for a
+third of the Theta solves of a discharging S-R-O bed; so it is right-preconditioned by exact
+tridiagonal solves along the x-lines followed by the y-lines. It runs on the coefficient
+arrays themselves (a numba kernel: no sparse matrix is built, no Python call per iteration),
+and a sparse LU takes over when it does not converge.
 """
 from __future__ import annotations
 
@@ -111,11 +115,76 @@ def _dot(a, b):
 
 
 @numba.njit(cache=True)
-def _bicgstab_stencil(a_p, a_w, a_e, a_s, a_n, b, x0, rtol, maxiter):
-    """Jacobi-scaled BiCGSTAB (van der Vorst 1992) on the 5-point operator.
+def _line_factors(cw, ce, cs, cn):
+    """Thomas factors of the line blocks of the unit-diagonal operator: along x (rows j:
+    1, -cW, -cE) and along y (columns i: 1, -cS, -cN). For each line, ``c'`` (the modified
+    upper coefficient) and ``inv`` (1 / the pivot). A principal submatrix of a nonsingular
+    M-matrix is one too, so no pivot vanishes and no pivoting is needed."""
+    nr, nc = cw.shape
+    xc = np.zeros((nr, nc))
+    xi = np.empty((nr, nc))
+    yc = np.zeros((nr, nc))
+    yi = np.empty((nr, nc))
+    for j in range(nr):
+        xi[j, 0] = 1.0
+        if nc > 1:
+            xc[j, 0] = -ce[j, 0]
+        for i in range(1, nc):
+            piv = 1.0 + cw[j, i] * xc[j, i - 1]     # b_i - a_i c'_{i-1} with a_i = -cW
+            xi[j, i] = 1.0 / piv
+            if i < nc - 1:
+                xc[j, i] = -ce[j, i] / piv
+    for i in range(nc):
+        yi[0, i] = 1.0
+        if nr > 1:
+            yc[0, i] = -cn[0, i]
+    for j in range(1, nr):
+        for i in range(nc):
+            piv = 1.0 + cs[j, i] * yc[j - 1, i]
+            yi[j, i] = 1.0 / piv
+            if j < nr - 1:
+                yc[j, i] = -cn[j, i] / piv
+    return xc, xi, yc, yi
 
-    Solves D^-1 A x = D^-1 b with D = diag(a_P). Returns (x, info, true scaled residual / norm
-    of the scaled right-hand side); info 0 when the recursive residual met rtol, 1 otherwise.
+
+@numba.njit(cache=True)
+def _precondition(cw, ce, cs, cn, xc, xi, yc, yi, r, z, work):
+    """z = M^-1 r, two line relaxations: exact solves along the x-lines, then along the
+    y-lines on what remains (z += Y^-1 (r - A z)). A fixed linear map, so BiCGSTAB may use
+    it; it takes out the strong coupling of either direction (dy/dx = 2.5 on the bin grid:
+    the x-coupling of the viscous and conduction terms is six times the y-coupling, while
+    gravity's packed columns couple along y)."""
+    nr, nc = r.shape
+    for j in range(nr):                      # x-lines: forward elimination, back substitution
+        z[j, 0] = r[j, 0] * xi[j, 0]
+        for i in range(1, nc):
+            z[j, i] = (r[j, i] + cw[j, i] * z[j, i - 1]) * xi[j, i]
+        for i in range(nc - 2, -1, -1):
+            z[j, i] -= xc[j, i] * z[j, i + 1]
+    _apply(cw, ce, cs, cn, z, work)          # work = A z
+    for j in range(nr):
+        for i in range(nc):
+            work[j, i] = r[j, i] - work[j, i]
+    for i in range(nc):                      # y-lines on the remainder, all columns at once
+        work[0, i] *= yi[0, i]
+    for j in range(1, nr):
+        for i in range(nc):
+            work[j, i] = (work[j, i] + cs[j, i] * work[j - 1, i]) * yi[j, i]
+    for j in range(nr - 2, -1, -1):
+        for i in range(nc):
+            work[j, i] -= yc[j, i] * work[j + 1, i]
+    for j in range(nr):
+        for i in range(nc):
+            z[j, i] += work[j, i]
+
+
+@numba.njit(cache=True)
+def _bicgstab_stencil(a_p, a_w, a_e, a_s, a_n, b, x0, rtol, maxiter):
+    """BiCGSTAB (van der Vorst 1992) on the Jacobi-scaled 5-point operator D^-1 A x = D^-1 b,
+    D = diag(a_P), right-preconditioned by the x- then y-line relaxation of ``_precondition``.
+
+    Returns (x, info, true scaled residual / norm of the scaled right-hand side); info 0 when
+    the recursive residual met rtol, 1 otherwise.
     """
     nr, nc = b.shape
     cw = a_w / a_p
@@ -135,14 +204,18 @@ def _bicgstab_stencil(a_p, a_w, a_e, a_s, a_n, b, x0, rtol, maxiter):
     if np.sqrt(_dot(r, r)) <= tol:
         info = 0
     else:
+        xc, xi, yc, yi = _line_factors(cw, ce, cs, cn)
         rhat = r.copy()
         rho = 1.0
         alpha = 1.0
         omega = 1.0
         v = np.zeros_like(bs)
         p = np.zeros_like(bs)
+        ph = np.empty_like(bs)
+        sh = np.empty_like(bs)
         s = np.empty_like(bs)
         t = np.empty_like(bs)
+        work = np.empty_like(bs)
         for _ in range(maxiter):
             rho_new = _dot(rhat, r)
             if rho_new == 0.0 or omega == 0.0:
@@ -152,7 +225,8 @@ def _bicgstab_stencil(a_p, a_w, a_e, a_s, a_n, b, x0, rtol, maxiter):
             for j in range(nr):
                 for i in range(nc):
                     p[j, i] = r[j, i] + beta * (p[j, i] - omega * v[j, i])
-            _apply(cw, ce, cs, cn, p, v)
+            _precondition(cw, ce, cs, cn, xc, xi, yc, yi, p, ph, work)
+            _apply(cw, ce, cs, cn, ph, v)
             den = _dot(rhat, v)
             if den == 0.0:
                 break
@@ -163,17 +237,18 @@ def _bicgstab_stencil(a_p, a_w, a_e, a_s, a_n, b, x0, rtol, maxiter):
             if np.sqrt(_dot(s, s)) <= tol:
                 for j in range(nr):
                     for i in range(nc):
-                        x[j, i] += alpha * p[j, i]
+                        x[j, i] += alpha * ph[j, i]
                 info = 0
                 break
-            _apply(cw, ce, cs, cn, s, t)
+            _precondition(cw, ce, cs, cn, xc, xi, yc, yi, s, sh, work)
+            _apply(cw, ce, cs, cn, sh, t)
             tt = _dot(t, t)
             if tt == 0.0:
                 break
             omega = _dot(t, s) / tt
             for j in range(nr):
                 for i in range(nc):
-                    x[j, i] += alpha * p[j, i] + omega * s[j, i]
+                    x[j, i] += alpha * ph[j, i] + omega * sh[j, i]
                     r[j, i] = s[j, i] - omega * t[j, i]
             if np.sqrt(_dot(r, r)) <= tol:
                 info = 0
