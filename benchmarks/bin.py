@@ -4,9 +4,11 @@ models, beside OpenFOAM's figure for this bin on this machine class. Appends to 
     .venv/bin/python benchmarks/bin.py [--t-sim 0.1] [--orifice 0.014]
 
 Each model runs the shipped case at its default grid (dx = 2 mm, dy = 5 mm: 40 x 205 = 8200
-cells with the 2.5 cm free-fall channel) from the initial fill for ``--t-sim`` simulated
-seconds; the figure is wall time / simulated time over the part after the first
-``--warmup`` simulated seconds (the start, with the fill still compacting, takes small steps).
+cells with the 2.5 cm free-fall channel) from the initial fill. Two figures per model, wall time
+/ simulated time: the start-up, t = 0 to ``--warmup`` (the fill compacts and the outflow starts,
+with small steps), and the discharge after it, ``--warmup`` to ``--warmup + --t-sim`` (what
+most of a 3 s run costs). Earlier entries of RESULTS.md timed only t = 0.02-0.04 s, inside the
+start-up, which is not representative of a whole run.
 
 The peer's figure, 440-1700 s of wall time per simulated second for OpenFOAM v1912
 twoPhaseEulerFoam on this bin (4000-8000 cells, serial, 41-85 ms per step, and it never
@@ -34,20 +36,22 @@ OPENFOAM = (440.0, 1700.0)  # [s wall per s simulated], NUMERICS.md section 6 (q
 def measure(path, orifice, t_sim, warmup):
     case = load_case(HERE.parent / path, [f"geometry.orifice={orifice}"])
     m = BinModel(case)
+    t0 = time.perf_counter()
     while m.time < warmup:
         m.step()
-    t0, s0, it0, rej0 = time.perf_counter(), m.time, m.iteration, m.rejections
+    t1, s0, it0, rej0 = time.perf_counter(), m.time, m.iteration, m.rejections
+    start_up = (t1 - t0) / max(m.time, 1e-300), m.iteration, m.rejections
     while m.time < warmup + t_sim:
         m.step()
-    wall = time.perf_counter() - t0
+    wall = time.perf_counter() - t1
     sim = m.time - s0
-    return m, wall / sim, m.iteration - it0, m.rejections - rej0, sim
+    return m, wall / sim, m.iteration - it0, m.rejections - rej0, sim, start_up
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--t-sim", type=float, default=0.1, help="simulated seconds timed [s]")
-    ap.add_argument("--warmup", type=float, default=0.05, help="simulated seconds before timing [s]")
+    ap.add_argument("--t-sim", type=float, default=0.2, help="simulated seconds timed [s]")
+    ap.add_argument("--warmup", type=float, default=0.3, help="simulated seconds before timing [s]")
     ap.add_argument("--orifice", type=float, default=0.014, help="orifice width [m]")
     ap.add_argument("--no-append", action="store_true")
     args = ap.parse_args(argv)
@@ -57,16 +61,19 @@ def main(argv=None):
     cmd = "`.venv/bin/python benchmarks/bin.py " + " ".join(argv if argv is not None else sys.argv[1:]) + "`"
     lines = []
     for label, path in CASES.items():
-        m, rate, steps, rej, sim = measure(path, args.orifice, args.t_sim, args.warmup)
+        m, rate, steps, rej, sim, (rate0, steps0, rej0) = measure(path, args.orifice, args.t_sim, args.warmup)
         cells = m.grid.nx * m.grid.ny
         lo, hi = OPENFOAM
         lines.append(
             f"- Bin discharge {label}, {cells} cells, D_o = {100 * args.orifice:.1f} cm: granflow "
-            f"{rate:.0f} s wall per simulated s ({steps} steps, {rej} rejected, mean dt {sim / max(steps, 1):.1e} s, "
-            f"W = {m.w_now:.2f} kg/(s m) at t = {m.time:.3f} s), OpenFOAM twoPhaseEulerFoam {lo:.0f}-{hi:.0f} s "
+            f"{rate:.0f} s wall per simulated s over the discharge t = {args.warmup}-{args.warmup + args.t_sim} s "
+            f"({steps} steps, {rej} rejected, mean dt {sim / max(steps, 1):.1e} s, W = {m.w_now:.2f} kg/(s m) at "
+            f"t = {m.time:.3f} s), {rate0:.0f} s per simulated s over the start-up t = 0-{args.warmup} s "
+            f"({steps0} steps, {rej0} rejected); OpenFOAM twoPhaseEulerFoam {lo:.0f}-{hi:.0f} s "
             f"(QUOTED from NUMERICS.md section 6, not re-run: not installed here; it never reached a plateau), "
-            f"ratio {lo / rate:.2f}-{hi / rate:.2f} | {stamp} | {machine} | timed t = {args.warmup}-{args.warmup + args.t_sim} s, "
-            f"numba BiCGSTAB with SuperLU fallback, load average {load0:.1f} -> {os.getloadavg()[0]:.1f} (machine shared) | {cmd}")
+            f"ratio {lo / rate:.2f}-{hi / rate:.2f} (discharge) | {stamp} | {machine} | "
+            f"line-preconditioned BiCGSTAB, dt controller with failure memory, load average {load0:.1f} -> "
+            f"{os.getloadavg()[0]:.1f} | {cmd}")
         print(lines[-1], flush=True)
     if not args.no_append:
         with open(HERE / "RESULTS.md", "a") as fh:
