@@ -60,3 +60,16 @@ def test_bin_discharge_is_downward_and_bounded(run):
     assert m.w_now > 0.0
     # the stiff pressure keeps eps near packing: at most a few 0.01 above eps_max
     assert m.eps_reached < m.eps_max + 0.02, (name, m.eps_reached)
+
+
+def test_bin_knudsen_cells_hold_theta(run):
+    """Cells whose solids fraction was below ``numerics.eps_theta`` at the start of the step
+    (the spray above the surface and in the free-fall channel, where the mean free path spans
+    cells) carry no granular energy: Theta there is theta_initial, and the dense bed's Theta is
+    solved (it differs from it)."""
+    name, m, *_ = run
+    num = m.num
+    knudsen = m._eps_mask < max(num.eps_theta, num.eps_dilute)
+    assert knudsen.any() and (~knudsen).any()
+    assert np.all(m.theta[knudsen] == num.theta_initial), name
+    assert np.any(m.theta[~knudsen] != num.theta_initial), name

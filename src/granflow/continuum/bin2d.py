@@ -27,7 +27,8 @@ Geometry (DESIGN.md section 3): the bin 0 <= x <= width, 0 <= y <= height, side 
 bottom plate at y = 0 with Johnson-Jackson conditions (eq 15, or no-slip), a centred orifice,
 an open top, and a free-fall chamber of depth ``extension`` below the plate whose bottom is an
 outflow boundary (zero normal stress, no re-entry). The empty region is the dilute limit: faces
-whose solids fraction is below ``eps_dilute`` carry no momentum, cells keep their (tiny) mass.
+whose solids fraction is below ``eps_dilute`` carry no momentum, cells keep their (tiny) mass,
+and cells below ``eps_theta`` (mean free path longer than a cell) hold Theta at its initial value.
 """
 from __future__ import annotations
 
@@ -552,7 +553,11 @@ class BinModel:
         b = acc_old * theta_old
         # conduction (eq 11) with harmonic face conductivities; no conduction into empty cells
         kap = kin.kappa_s
-        dense = self._eps_mask >= dil     # fixed per step, like the momentum faces
+        # cells that carry granular energy: fixed per step, like the momentum faces. Below
+        # eps_theta the mean free path exceeds a cell (Knudsen regime) and a conduction law
+        # means nothing; conducting there anyway made the Theta system a near-singular Laplacian
+        # over the spray above the bed surface (about 60 % of a pass's solve time, measured)
+        dense = self._eps_mask >= max(dil, num.eps_theta)
         kx = np.where(dense[:, 1:] & dense[:, :-1], _harmonic(kap[:, 1:], kap[:, :-1]), 0.0) * dy / dx
         ky = np.where(dense[1:] & dense[:-1], _harmonic(kap[1:], kap[:-1]), 0.0) * dx / dy
         a_e[:, :-1] += kx

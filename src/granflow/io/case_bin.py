@@ -51,6 +51,10 @@ class BinNumerics(Frozen):
     tol_eps: float = Field(1e-5, gt=0.0, description="converged when eps changes less than this between iterations [-]")
     tol_vel: float = Field(1e-3, gt=0.0, description="... and velocities less than this (relative to the largest) [-]")
     eps_dilute: float = Field(1e-4, gt=0.0, lt=0.1, description="faces with less solids carry no momentum (dilute limit) [-]")
+    eps_theta: float = Field(1e-2, gt=0.0, lt=0.5, description=(
+        "cells with less solids (or less than eps_dilute) hold Theta at theta_initial and conduct no granular "
+        "energy: their mean free path d/(6 sqrt(2) eps g0), 1.2 cm at 0.01 for d = 1 mm, spans several cells, "
+        "where a conduction law has no meaning [-]"))
     theta_initial: float = Field(1e-6, gt=0.0, description="initial granular temperature [m^2/s^2]")
     theta_floor: float = Field(1e-12, gt=0.0, description="floor on Theta (MFIX's smallTheta) [m^2/s^2]")
     slip_reg: float = Field(1e-5, gt=0.0, description="|u_slip| under which wall Coulomb friction is regularised [m/s]")
