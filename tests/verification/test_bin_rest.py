@@ -15,26 +15,41 @@ REST = ["numerics.dx=0.01", "numerics.dy=0.01", "geometry.orifice=0.0", "geometr
         "numerics.tol_vel=1e-5", "numerics.tol_eps=1e-7"]
 
 
-def _settle(name, t_end):
-    m = BinModel(load_case(f"cases/{name}.toml", REST))
+#: S-R-O's mu_f = P_f sin(delta) / (2 sqrt(I_2D)) is unbounded in a bed at rest (NUMERICS.md:
+#: "S-R-O has no such term (plug; needs gdot0 or a cap)"): its stress there is that of a rigid-
+#: plastic body, statically indeterminate, set by round-off strain rates times a viscosity of
+#: 1e17 Pa s. Measured with the paper's gdot0 = 0: the bed holds still (|v| < 1e-6 m/s) but its
+#: bottom pressure is 1.45 times the weight and the viscous normal stress is noise (0.65-1.30 of
+#: the weight column by column). So the rest test of S-R-O regularises, sqrt(I_2D + gdot0^2/4)
+#: with gdot0 = 0.1 1/s: mu_f stays finite, a still bed carries no viscous stress, and the
+#: pressure alone must carry the weight.
+SRO_REST = ["frictional.gdot0=0.1"]
+
+
+def _settle(name, t_end, extra=()):
+    m = BinModel(load_case(f"cases/{name}.toml", REST + list(extra)))
     m0 = m.mass()
     while m.time < t_end:
         m.step()
     return m, m0
 
 
-@pytest.mark.parametrize("name, t_end", [
-    ("bin_ss", 0.5),
-    pytest.param("bin_sro", 0.5, marks=pytest.mark.slow),
+@pytest.mark.parametrize("name, t_end, extra", [
+    ("bin_ss", 0.5, []),
+    pytest.param("bin_sro", 0.5, SRO_REST, marks=pytest.mark.slow),
 ])
-def test_bin_bed_at_rest_holds_still_and_carries_its_weight(name, t_end):
-    m, m0 = _settle(name, t_end)
+def test_bin_bed_at_rest_holds_still_and_carries_its_weight(name, t_end, extra):
+    m, m0 = _settle(name, t_end, extra)
     gr = m.grid
     # the bed was filled at eps 0.6, below what carries its weight, so it first settled; by
-    # now it must be still
+    # now it must be still. "The bed": faces with solids above 0.3 (v: their mean; u: both
+    # cells). S-R-O compacts to 0.656 and leaves the top cell at eps 0.08, a granular gas still
+    # cooling from the compaction (Theta ~1e-4 m^2/s^2) whose columns drift sideways at ~3e-4
+    # m/s: no bed, and not asked to hold still.
     eps_f = 0.5 * (m.eps[1:] + m.eps[:-1])
     assert np.abs(m.v[1:-1][eps_f > 0.3]).max() < 1e-5
-    assert np.abs(m.u[:, 1:-1]).max() < 1e-5
+    bed = m.eps > 0.3
+    assert np.abs(m.u[:, 1:-1][bed[:, 1:] & bed[:, :-1]]).max() < 1e-5
     assert m.mass() == pytest.approx(m0, rel=1e-12)   # closed: nothing left
     # sigma_yy at the bottom cell centre against the weight of what lies above that centre:
     # half the bottom cell plus every cell above it, per unit area, column by column
