@@ -580,7 +580,7 @@ class BinModel:
         b += 0.5 * kin.dissipation * vol
         # Johnson-Jackson wall fluxes (eq 16) on side walls inside the bin and on the plate
         if not self.no_slip:
-            self._theta_walls(a_p, b, eps, th_star, u, v)
+            self._theta_walls(a_p, b, eps, th_star, u, v, dense)
         a_p = np.where(dense, a_p, 1.0)
         b = np.where(dense, b, num.theta_initial)
         for arr in (a_w, a_e, a_s, a_n):
@@ -594,7 +594,8 @@ class BinModel:
         theta = _solve_5pt(a_p, a_w, a_e, a_s, a_n, b, x0=self.theta, rtol=INNER_RTOL)  # start: the iterate
         return np.maximum(theta, num.theta_floor)
 
-    def _theta_walls(self, a_p, b, eps, th_star, u, v):
+    def _theta_walls(self, a_p, b, eps, th_star, u, v, dense):
+        """Johnson-Jackson wall fluxes (eq 16) into the cells that carry granular energy (``dense``)."""
         gr, num = self.grid, self.num
         dx, dy = gr.dx, gr.dy
         eps_w = np.minimum(eps, num.eps_cap)
@@ -602,7 +603,7 @@ class BinModel:
         for col in (0, gr.nx - 1):
             slip = 0.5 * (v[1:, col] + v[:-1, col])
             w = self.wall(eps_w[:, col], th_star[:, col], slip, 0.0, self.wall_params)
-            on = rows & (self._eps_mask[:, col] >= num.eps_dilute)
+            on = rows & dense[:, col]
             b[:, col] += np.where(on, (w.production + 0.5 * w.dissipation) * dy, 0.0)
             a_p[:, col] += np.where(on, 1.5 * w.dissipation / th_star[:, col] * dy, 0.0)
         jp = gr.j_plate
@@ -611,7 +612,7 @@ class BinModel:
                 continue
             slip = 0.5 * (u[j, 1:] + u[j, :-1])
             w = self.wall(eps_w[j], th_star[j], slip, 0.0, self.wall_params)
-            on = (~gr.orifice) & (self._eps_mask[j] >= num.eps_dilute)
+            on = (~gr.orifice) & dense[j]
             b[j] += np.where(on, (w.production + 0.5 * w.dissipation) * dx, 0.0)
             a_p[j] += np.where(on, 1.5 * w.dissipation / th_star[j] * dx, 0.0)
 
