@@ -107,6 +107,23 @@ def _cmd_run(args) -> int:
     return 0
 
 
+def _numbers(flag: str, text: str) -> list[float]:
+    """Comma-separated numbers of a command-line option, or an InputError naming it."""
+    try:
+        return [float(x) for x in text.split(",")]
+    except ValueError:
+        raise InputError(f"{flag} = {text!r}: expected numbers separated by commas, e.g. 10,5,2.5") from None
+
+
+def _grids(args):
+    """The grid check's levels from ``--grid-dy`` (None: the study's default)."""
+    if args.grid_dy is None:
+        return None
+    from granflow.studies.beverloo import grid_levels
+
+    return grid_levels(_numbers("--grid-dy", args.grid_dy))
+
+
 def _cmd_study(args) -> int:
     if args.study == "couette":
         from granflow.studies.couette import couette_study
@@ -120,7 +137,7 @@ def _cmd_study(args) -> int:
         from granflow.studies.beverloo import beverloo_study
 
         study = beverloo_study(args.output, args.preset, cap=args.cap, scheduler=args.scheduler,
-                               progress=not args.quiet, checks=True if args.checks else None)
+                               progress=not args.quiet, checks=True if args.checks else None, grids=_grids(args))
         for path in study.files:
             print(path)
         return 0
@@ -128,7 +145,8 @@ def _cmd_study(args) -> int:
         from granflow.studies.paper import paper_study
 
         cap = 10.0 if args.cap is None else args.cap
-        print(paper_study(args.output, args.preset, scheduler=args.scheduler, progress=not args.quiet, cap=cap))
+        print(paper_study(args.output, args.preset, scheduler=args.scheduler, progress=not args.quiet, cap=cap,
+                          grids=_grids(args)))
         return 0
     raise InputError(f"study {args.study!r}: not available in this version")
 
@@ -180,6 +198,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "(paper: default 10 Pa s = 100 poise, the paper's cap)")
     p.add_argument("--checks", action="store_true",
                    help="beverloo: add the fill-height and three-grid checks (always on in the full preset)")
+    p.add_argument("--grid-dy", default=None, metavar="MM,MM,MM",
+                   help="beverloo, paper: cell heights of the grid check [mm], coarse to fine, at least three, each half "
+                        "the one before (default 10,5,2.5); turns the checks on. Finished levels are reused")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS", help="an existing dask scheduler")
     p.add_argument("--quiet", action="store_true", help="no progress display")
     p.set_defaults(func=_cmd_study)

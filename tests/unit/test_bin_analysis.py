@@ -106,10 +106,60 @@ def test_check_lines_recover_order_and_grid_limit_of_a_known_sequence():
     rows = [row("S-S", "grid", dx, dy, 10.0 + 4.0 * (dy / GRIDS[-1][1]) ** 1.5) for dx, dy in GRIDS]
     rows += [row("S-S", "main", 0.002, 0.005, 12.0, d_o=0.016), row("S-S", "fill", 0.002, 0.005, 12.6, fill=0.53, d_o=0.016)]
     text = "\n".join(check_lines(rows))
-    assert "observed order 1.50" in text
-    assert "W = 10.00 kg/(s m)" in text
-    assert "shipped one) is 113.1 % above it, the finest 40.0 %" in text   # 4 * 2^1.5 / 10, 4 / 10
+    assert "dy 10/5/2.5 mm: order 1.50, limit 10.00" in text
+    assert "limit W = 10.00 kg/(s m)" in text
+    # 4 * 2^1.5 / 10 and 4 / 10
+    assert "the shipped grid (dy 5 mm) is 113.1 % above it, the finest 40.0 %" in text
     assert "ratio 1.050" in text
+
+
+def test_check_lines_give_every_triple_of_four_grids_and_use_the_finest_for_the_limit():
+    # W = 10 + 4 (dy / 2.5 mm)^2 on the three coarse grids (order 2, limit 10 exactly), but the
+    # finest grid breaks the pattern (16 instead of 14): the last triple's order and limit,
+    # worked out by hand below, must be the ones the shipped grid is measured against
+    from granflow.studies.beverloo import check_lines, grid_levels
+
+    grids = grid_levels([20, 10, 5, 2.5])
+    assert grids == ((0.002, 0.02), (0.002, 0.01), (0.002, 0.005), (0.002, 0.0025))
+    w = [10.0 + 4.0 * (dy / 0.0025) ** 2 for _, dy in grids]     # 266, 74, 26, 14
+    w[-1] = 16.0
+    rows = [dict(model="S-R-O", role="grid", dx=dx, dy=dy, W=x, W_err=0.01, found=True, D_o=0.02, cells=1)
+            for (dx, dy), x in zip(grids, w)]
+    rows.append(dict(model="S-R-O", role="main", dx=0.002, dy=0.005, W=1.0, W_err=0.0, found=True, D_o=0.014, fill=0.8))
+    text = "\n".join(check_lines(rows))
+    assert "dy 20/10/5 mm: order 2.00, limit 10.00" in text
+    # last triple 74, 26, 16: d1/d2 = 48/10, p = log2(4.8) = 2.263, limit 16 - 10/(4.8-1) = 13.368
+    assert "dy 10/5/2.5 mm: order 2.26, limit 13.37" in text
+    assert "limit W = 13.37 kg/(s m)" in text
+    assert "shipped grid (dy 5 mm) is 94.5 % above it, the finest 19.7 %" in text   # 26/13.368, 16/13.368
+
+
+def test_check_lines_say_when_the_finest_grids_do_not_converge_monotonically():
+    from granflow.studies.beverloo import check_lines
+
+    rows = [dict(model="S-S", role="grid", dx=0.002, dy=dy, W=x, W_err=0.01, found=True, D_o=0.02, cells=1)
+            for dy, x in ((0.01, 20.0), (0.005, 18.0), (0.0025, 19.0))]
+    text = "\n".join(check_lines(rows))
+    assert "dy 10/5/2.5 mm: no monotone convergence" in text and "W = 20.00, 18.00, 19.00" in text
+    assert "limit W" not in text
+
+
+@pytest.mark.parametrize("dy_mm, needle", [([10, 5], "at least three"), ([10, 5, 2], "half the one before"),
+                                           ([10, 0, 2.5], "positive"), ([10, 5, float("nan")], "positive")])
+def test_grid_levels_refuse_what_gives_no_richardson_estimate(dy_mm, needle):
+    from granflow.errors import InputError
+    from granflow.studies.beverloo import grid_levels
+
+    with pytest.raises(InputError, match=needle):
+        grid_levels(dy_mm)
+
+
+def test_study_cases_take_the_given_grid_levels():
+    from granflow.studies.beverloo import grid_levels, study_cases
+
+    grids = grid_levels([10, 5, 2.5, 1.25])
+    entries = study_cases("full", grids=grids, checks=True)
+    assert sorted(e[2].numerics.dy for e in entries if e[3] == "grid") == sorted(2 * [g[1] for g in grids])
 
 
 def test_cap_lines_give_the_ratio_or_say_there_is_no_plateau():

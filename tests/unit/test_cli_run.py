@@ -32,3 +32,17 @@ def test_impossible_case_refused_before_work(tmp_path, capsys, override, needle)
 def test_missing_case_file(capsys, tmp_path):
     assert main(["run", str(tmp_path / "none.toml")]) == 2
     assert "no such file" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("study, grid_dy, needle", [
+    ("beverloo", "10,5", "at least three"),
+    ("beverloo", "10,five,2.5", "expected numbers"),
+    ("paper", "10,5,2", "half the one before"),
+    ("beverloo", "12,6,3", "grid check, dy = 12 mm: numerics.dy"),   # 3 mm does not divide the bin
+])
+def test_bad_grid_check_levels_refused_before_work(tmp_path, capsys, study, grid_dy, needle):
+    out = tmp_path / "study"
+    assert main(["study", study, "--preset", "tiny", "-o", str(out), "--quiet", "--grid-dy", grid_dy]) == 2
+    err = capsys.readouterr().err
+    assert needle in err and len(err.strip().splitlines()) == 1
+    assert not out.exists()

@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+from granflow.errors import InputError
 from granflow.io.case import load_case
 
 ORIFICES = (0.014, 0.016, 0.018, 0.020)  # [m]
@@ -65,13 +66,33 @@ GRID_ORIFICE = 0.02
 GRID_EXTENSION = 0.04
 
 
-def study_cases(preset="quick", cap=None, checks=None):
+def grid_levels(dy_mm=None):
+    """The (dx, dy) grids of the convergence check [m] from cell heights in mm, coarse to fine
+    (``None``: ``GRIDS``). At least three, each half the one before, so that every three in a
+    row give an observed order and a Richardson estimate; dx stays the shipped 2 mm."""
+    if dy_mm is None:
+        return GRIDS
+    dy = [float(x) for x in dy_mm]
+    given = ",".join(f"{x:g}" for x in dy)
+    if len(dy) < 3:
+        raise InputError(f"--grid-dy = {given}: give at least three cell heights [mm]")
+    if any(not (x > 0.0 and math.isfinite(x)) for x in dy):
+        raise InputError(f"--grid-dy = {given}: cell heights must be positive numbers [mm]")
+    for a, b in zip(dy, dy[1:]):
+        if abs(a / b - 2.0) > 1e-9:
+            raise InputError(f"--grid-dy = {given}: each cell height must be half the one before "
+                             f"({a:g} then {b:g} mm)")
+    dx = GRIDS[0][0]
+    return tuple((dx, round(x * 1e-3, 12)) for x in dy)
+
+
+def study_cases(preset="quick", cap=None, checks=None, grids=None):
     """The cases of the study as (model, D_o, case, role).
 
     role "main": both models at the four orifices; "cap": S-S with mu_f <= cap [Pa s];
     "fill": S-S at D_o = 1.6 cm with two thirds of the fill height (the plateau must not depend
-    on it); "grid": both models at D_o = 2 cm on the three grids of GRIDS. ``checks`` (default:
-    on for the full preset only) adds the fill and grid runs.
+    on it); "grid": both models at D_o = 2 cm on the grids of ``grids`` (default ``GRIDS``).
+    ``checks`` (default: on for the full preset only) adds the fill and grid runs.
     """
     checks = (preset == "full") if checks is None else checks
     base = PRESETS[preset]
@@ -91,11 +112,15 @@ def study_cases(preset="quick", cap=None, checks=None):
         out.append(("S-S", 0.016, load_case(cases_dir() / MODELS["S-S"], base + [
             "geometry.orifice=0.016", f"geometry.fill_height={fill}", f"name=bin_ss_16mm_fill{round(fill * 100)}cm"]), "fill"))
         for model, fname in MODELS.items():
-            for dx, dy in GRIDS:
+            for dx, dy in (GRIDS if grids is None else grids):
                 sets = base + [f"geometry.orifice={GRID_ORIFICE}", f"geometry.extension={GRID_EXTENSION}",
                                f"numerics.dx={dx}", f"numerics.dy={dy}", f"output.t_end={GRID_T_END}",
                                f"name=bin_{_tag(model)}_20mm_dx{dx * 1000:g}mm_dy{dy * 1000:g}mm"]
-                out.append((model, GRID_ORIFICE, load_case(cases_dir() / fname, sets), "grid"))
+                try:
+                    case = load_case(cases_dir() / fname, sets)
+                except InputError as exc:    # name the grid level, which the user gave
+                    raise InputError(f"grid check, dy = {1000 * dy:g} mm: {exc}") from None
+                out.append((model, GRID_ORIFICE, case, "grid"))
     return out
 
 
@@ -134,14 +159,17 @@ class BeverlooStudy:
     files: list
 
 
-def beverloo_study(out_dir="results", preset="quick", cap=None, scheduler=None, progress=True, checks=None):
-    """Run (or reuse) every case, then write the figures and tables."""
+def beverloo_study(out_dir="results", preset="quick", cap=None, scheduler=None, progress=True, checks=None,
+                   grids=None):
+    """Run (or reuse) every case, then write the figures and tables. ``grids``: the (dx, dy)
+    levels of the grid check (``grid_levels``); giving them turns the checks on."""
     from granflow.io.netcdf import read_dataset
     from granflow.studies.runs import run_many
 
+    # every case resolves (or the input error is raised) before anything is written
+    entries = study_cases(preset, cap, True if grids is not None else checks, grids)
     out_dir = Path(out_dir) / "beverloo"
     out_dir.mkdir(parents=True, exist_ok=True)
-    entries = study_cases(preset, cap, checks)
     paths = run_many([e[2] for e in entries], out_dir / "runs", scheduler=scheduler, progress=progress,
                      description="bin runs")
     from granflow.continuum.bin_analysis import beverloo_c, detect_plateau
@@ -306,14 +334,40 @@ def check_lines(rows, cap=None):
                          f"{'yes' if r['found'] else 'NO'} | {r['W']:.2f} +- {r['W_err']:.2f} |")
         lines.append("")
         for model in dict.fromkeys(r["model"] for r in grid_rows):
-            w = [r["W"] for r in grid_rows if r["model"] == model]
-            if len(w) == 3 and (w[1] - w[2]) != 0.0 and (w[0] - w[1]) / (w[1] - w[2]) > 1.0:
-                # refinement ratio 2: observed order and Richardson estimate
-                p = math.log2((w[0] - w[1]) / (w[1] - w[2]))
-                w_ext = w[2] - (w[1] - w[2]) / (2.0**p - 1.0)
-                lines.append(f"- {model}: observed order {p:.2f}; Richardson estimate of the grid limit "
-                             f"W = {w_ext:.2f} kg/(s m); the middle grid (the shipped one) is "
-                             f"{100 * (w[1] / w_ext - 1):.1f} % above it, the finest {100 * (w[2] / w_ext - 1):.1f} %")
-            elif len(w) == 3:
-                lines.append(f"- {model}: W does not converge monotonically at these grids ({w})")
+            levels = sorted(((r["dy"], r["W"]) for r in grid_rows if r["model"] == model), reverse=True)
+            shipped = [r["dy"] for r in rows if r["role"] == "main" and r["model"] == model]
+            lines += _grid_lines(model, levels, shipped[0] if shipped else None)
     return lines
+
+
+def richardson(w_coarse, w_mid, w_fine):
+    """Observed order p and grid limit of three plateau rates on grids refined by 2
+    (W(h) = W_0 + c h^p), or None unless the differences shrink monotonically."""
+    d1, d2 = w_coarse - w_mid, w_mid - w_fine
+    if d2 == 0.0 or not d1 / d2 > 1.0:
+        return None
+    p = math.log2(d1 / d2)
+    return p, w_fine - d2 / (2.0**p - 1.0)
+
+
+def _grid_lines(model, levels, shipped_dy):
+    """Observed order and Richardson limit of each three successive grids, coarse to fine; the
+    shipped grid (that of the main runs) and the finest against the finest three's limit."""
+    dys, ws = [lv[0] for lv in levels], [lv[1] for lv in levels]
+    if len(ws) < 3:
+        return []
+    parts, limit = [], None
+    for k in range(len(ws) - 2):
+        est = richardson(*ws[k:k + 3])
+        span = "/".join(f"{1000 * h:g}" for h in dys[k:k + 3])
+        parts.append(f"dy {span} mm: " + ("no monotone convergence" if est is None else
+                                        f"order {est[0]:.2f}, limit {est[1]:.2f}"))
+        limit = est[1] if est is not None else None
+    text = f"- {model}: " + "; ".join(parts)
+    if limit is None:
+        return [text + f" (W = {', '.join(f'{w:.2f}' for w in ws)})"]
+    text += f". Against the finest three's limit W = {limit:.2f} kg/(s m):"
+    if shipped_dy is not None and any(abs(h - shipped_dy) < 1e-12 for h in dys):
+        w_s = ws[[abs(h - shipped_dy) < 1e-12 for h in dys].index(True)]
+        text += f" the shipped grid (dy {1000 * shipped_dy:g} mm) is {100 * (w_s / limit - 1):.1f} % above it,"
+    return [text + f" the finest {100 * (ws[-1] / limit - 1):.1f} %"]

@@ -29,15 +29,16 @@ PAPER_COUETTE = ("S-R-O packs the centre near the maximum packing (0.9); S-S, wi
 BEVERLOO_USUAL_C = "0.55-0.65 (3D orifices; the 2D slot form here has no settled value)"
 
 
-def paper_study(out_dir="results", preset="quick", scheduler=None, progress=True, cap=10.0):
-    """Run both studies into ``out_dir`` and write ``out_dir/report.md``; returns its path."""
+def paper_study(out_dir="results", preset="quick", scheduler=None, progress=True, cap=10.0, grids=None):
+    """Run both studies into ``out_dir`` and write ``out_dir/report.md``; returns its path.
+    ``grids``: the Beverloo grid check's levels (``beverloo.grid_levels``), default its own."""
     from granflow.studies.runs import run_many
 
     out_dir = Path(out_dir)
     t0 = time.perf_counter()
     # send every run of both studies out together
     dem_case, cont_cases = cs.study_cases(preset)
-    bin_entries = bv.study_cases(preset, cap)
+    bin_entries = bv.study_cases(preset, cap, True if grids is not None else None, grids)
     couette_runs = out_dir / "couette" / "runs"
     beverloo_runs = out_dir / "beverloo" / "runs"
     cases = [dem_case, *cont_cases.values(), *(e[2] for e in bin_entries)]
@@ -45,7 +46,7 @@ def paper_study(out_dir="results", preset="quick", scheduler=None, progress=True
     run_many(cases, dirs, scheduler=scheduler, progress=progress, description="paper runs")
     t_runs = time.perf_counter() - t0
     couette = cs.couette_study(out_dir, preset, fit_phi=True, scheduler=scheduler, progress=progress)
-    beverloo = bv.beverloo_study(out_dir, preset, cap=cap, scheduler=scheduler, progress=progress)
+    beverloo = bv.beverloo_study(out_dir, preset, cap=cap, scheduler=scheduler, progress=progress, grids=grids)
     total = time.perf_counter() - t0
     resolved = {f"{c.kind}/{c.name}": c.model_dump(mode="json") for c in cases}
     from granflow.io.atomic import write_text
