@@ -125,8 +125,13 @@ def test_check_lines_give_every_triple_of_four_grids_and_use_the_finest_for_the_
     w[-1] = 16.0
     rows = [dict(model="S-R-O", role="grid", dx=dx, dy=dy, W=x, W_err=0.01, found=True, D_o=0.02, cells=1)
             for (dx, dy), x in zip(grids, w)]
-    rows.append(dict(model="S-R-O", role="main", dx=0.002, dy=0.005, W=1.0, W_err=0.0, found=True, D_o=0.014, fill=0.8))
+    # main runs exactly on Beverloo's law with C = 1.5: the fit gives 1.5, and the grid-limit
+    # estimate scales it by W_limit / W_shipped = 13.368 / 26
+    for d_o in (0.014, 0.02):
+        rows.append(dict(model="S-R-O", role="main", dx=0.002, dy=0.005, W=1.5 * 1500.0 * math.sqrt(9.81) * d_o**1.5,
+                         W_err=0.0, found=True, D_o=d_o, fill=0.8, rho_B=1500.0))
     text = "\n".join(check_lines(rows))
+    assert "S-R-O's C would be 0.77 in the grid limit (shipped grid: 1.50" in text
     assert "dy 20/10/5 mm: order 2.00, limit 10.00" in text
     # last triple 74, 26, 16: d1/d2 = 48/10, p = log2(4.8) = 2.263, limit 16 - 10/(4.8-1) = 13.368
     assert "dy 10/5/2.5 mm: order 2.26, limit 13.37" in text

@@ -335,8 +335,16 @@ def check_lines(rows, cap=None):
         lines.append("")
         for model in dict.fromkeys(r["model"] for r in grid_rows):
             levels = sorted(((r["dy"], r["W"]) for r in grid_rows if r["model"] == model), reverse=True)
-            shipped = [r["dy"] for r in rows if r["role"] == "main" and r["model"] == model]
-            lines += _grid_lines(model, levels, shipped[0] if shipped else None)
+            main = [r for r in rows if r["role"] == "main" and r["model"] == model]
+            text, factor = _grid_lines(model, levels, main[0]["dy"] if main else None)
+            lines += text
+            found = [r for r in main if r["found"]]
+            if factor is not None and len(found) >= 2:
+                # an estimate, not a result: it assumes the shipped grid's excess at D_o = 2 cm
+                # holds at every orifice (then the exponent is unchanged and C scales with it)
+                c = fit_beverloo([r["D_o"] for r in found], [r["W"] for r in found], found[0]["rho_B"])[0]
+                lines.append(f"  If that excess held at every orifice, {model}'s C would be {c * factor:.2f} in the "
+                             f"grid limit (shipped grid: {c:.2f}; the exponent would not change)")
     return lines
 
 
@@ -352,10 +360,11 @@ def richardson(w_coarse, w_mid, w_fine):
 
 def _grid_lines(model, levels, shipped_dy):
     """Observed order and Richardson limit of each three successive grids, coarse to fine; the
-    shipped grid (that of the main runs) and the finest against the finest three's limit."""
+    shipped grid (that of the main runs) and the finest against the finest three's limit.
+    Returns the lines and W_limit / W_shipped (None without a limit or the shipped grid)."""
     dys, ws = [lv[0] for lv in levels], [lv[1] for lv in levels]
     if len(ws) < 3:
-        return []
+        return [], None
     parts, limit = [], None
     for k in range(len(ws) - 2):
         est = richardson(*ws[k:k + 3])
@@ -365,9 +374,11 @@ def _grid_lines(model, levels, shipped_dy):
         limit = est[1] if est is not None else None
     text = f"- {model}: " + "; ".join(parts)
     if limit is None:
-        return [text + f" (W = {', '.join(f'{w:.2f}' for w in ws)})"]
+        return [text + f" (W = {', '.join(f'{w:.2f}' for w in ws)})"], None
     text += f". Against the finest three's limit W = {limit:.2f} kg/(s m):"
+    factor = None
     if shipped_dy is not None and any(abs(h - shipped_dy) < 1e-12 for h in dys):
         w_s = ws[[abs(h - shipped_dy) < 1e-12 for h in dys].index(True)]
         text += f" the shipped grid (dy {1000 * shipped_dy:g} mm) is {100 * (w_s / limit - 1):.1f} % above it,"
-    return [text + f" the finest {100 * (ws[-1] / limit - 1):.1f} %"]
+        factor = limit / w_s
+    return [text + f" the finest {100 * (ws[-1] / limit - 1):.1f} %"], factor
