@@ -20,8 +20,14 @@ T_RUN = 0.12  # [s]: the orifice flow is established (W within ~10 % of its plat
 TVD = ["numerics.eps_scheme=van_leer", "numerics.momentum_scheme=van_leer"]
 
 
-@pytest.fixture(scope="module", params=[("bin_ss", ()), ("bin_sro", ()), ("bin_ss", tuple(TVD)), ("bin_sro", tuple(TVD))],
-                ids=["ss", "sro", "ss-van_leer", "sro-van_leer"])
+#: a fine zone over the orifice: 5 mm rows through the channel and up to 4 cm, 1 cm above;
+#: mass must stay exact with cells of two sizes, and the change of size must not flutter
+FINE_ZONE = ["numerics.dy_fine=0.005", "numerics.fine_height=0.04"]
+
+
+@pytest.fixture(scope="module", params=[("bin_ss", ()), ("bin_sro", ()), ("bin_ss", tuple(TVD)), ("bin_sro", tuple(TVD)),
+                                        ("bin_ss", tuple(FINE_ZONE)), ("bin_sro", tuple(FINE_ZONE))],
+                ids=["ss", "sro", "ss-van_leer", "sro-van_leer", "ss-fine-zone", "sro-fine-zone"])
 def run(request):
     name, sets = request.param
     case = load_case(f"cases/{name}.toml", SMALL + list(sets))

@@ -34,10 +34,17 @@ def _settle(name, t_end, extra=()):
     return m, m0
 
 
+#: rows of 5 mm up to 5 cm, then 1 cm: the weight must be carried across the change of row height.
+#: This bed settles more slowly at its surface (bed faces' max |v|, measured: 2.4e-5 m/s at
+#: 0.5 s, 2-3e-6 at 0.7-1 s; the uniform bed 2.7e-6 at 0.5 s), so it is asked to be still at 1 s.
+FINE_ZONE = ["numerics.dy_fine=0.005", "numerics.fine_height=0.05"]
+
+
 @pytest.mark.parametrize("name, t_end, extra", [
     ("bin_ss", 0.5, []),
+    ("bin_ss", 1.0, FINE_ZONE),
     pytest.param("bin_sro", 0.5, SRO_REST, marks=pytest.mark.slow),
-])
+], ids=["ss", "ss-fine-zone", "sro"])
 def test_bin_bed_at_rest_holds_still_and_carries_its_weight(name, t_end, extra):
     m, m0 = _settle(name, t_end, extra)
     gr = m.grid
@@ -54,13 +61,13 @@ def test_bin_bed_at_rest_holds_still_and_carries_its_weight(name, t_end, extra):
     # sigma_yy at the bottom cell centre against the weight of what lies above that centre:
     # half the bottom cell plus every cell above it, per unit area, column by column
     p0 = m.pressure()[0]
-    rho_g_dy = m.rho_s * m.g * gr.dy
-    weight = rho_g_dy * (0.5 * m.eps[0] + m.eps[1:].sum(axis=0))
+    rho_g_dy = m.rho_s * m.g * gr.hy[:, None]      # per row: rows may differ in height
+    weight = 0.5 * rho_g_dy[0] * m.eps[0] + (rho_g_dy[1:] * m.eps[1:]).sum(axis=0)
     top = int(np.max(np.flatnonzero(m.eps[:, 0] > m.num.eps_dilute)))
     # the upper half of the partly filled surface cell rests on the face above it, which only
     # lets a surface rise (BinModel._outflow_rule), so the bed below carries all but that half
-    surface_half = 0.5 * rho_g_dy * m.eps[top]
+    surface_half = 0.5 * rho_g_dy[top] * m.eps[top]
     assert np.allclose(p0, weight - surface_half, rtol=1e-3)
-    assert np.all(np.abs(p0 / weight - 1.0) < 0.5 * m.eps[top] / m.eps[:top].sum(axis=0) + 1e-3)
+    assert np.all(np.abs(p0 / weight - 1.0) < surface_half / weight + 1e-3)
     # the columns are alike: frictionless walls, nothing to tell them apart
     assert np.ptp(p0) < 1e-3 * p0.mean()

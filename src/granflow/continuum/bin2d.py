@@ -55,10 +55,13 @@ SERIES = ("time", "mass_orifice", "mass_bin", "mass_all", "mass_bottom", "mass_t
 # --------------------------------------------------------------------------- grid
 @dataclass(frozen=True)
 class BinGrid:
-    """Uniform MAC grid. Cells (j, i): x_c = (i + 1/2) dx, y_c = y0 + (j + 1/2) dy.
+    """MAC grid, uniform in x, with row heights ``hy`` (uniform, or a fine zone over the
+    orifice). Cells (j, i): x_c = (i + 1/2) dx, y_c = the middle of row j, whose bottom is
+    y0 + sum(hy[:j]).
 
-    u[j, i] sits at x = i dx (shape (ny, nx+1)); v[j, i] at y = y0 + j dy (shape (ny+1, nx)).
-    The plate is the v-face row ``j_plate`` (y = 0); ``orifice[i]`` is True for its open faces.
+    u[j, i] sits at x = i dx, y = y_c[j] (shape (ny, nx+1)); v[j, i] on the bottom face of row j
+    (shape (ny+1, nx)). The plate is the v-face row ``j_plate`` (y = 0); ``orifice[i]`` is True
+    for its open faces. ``dy`` is the cell height above the fine zone (everywhere if uniform).
     """
 
     nx: int
@@ -68,27 +71,44 @@ class BinGrid:
     y0: float
     j_plate: int
     orifice: np.ndarray  # (nx,) bool
+    hy: np.ndarray       # (ny,) row heights [m]
 
     @classmethod
     def from_case(cls, case) -> "BinGrid":
         g, n = case.geometry, case.numerics
         nx = int(round(g.width / n.dx))
-        n_ext = int(round(g.extension / n.dy))
-        ny = n_ext + int(round(g.height / n.dy))
+        hy = row_heights(g.height, g.extension, n.dy, n.dy_fine, n.fine_height)
+        n_ext = int(round(g.extension / (n.dy if n.dy_fine is None else n.dy_fine)))
         n_o = int(round(g.orifice / n.dx))
         # centred; if nx - n_o is odd the orifice sits dx/2 off centre (its width stays exact)
         i0 = (nx - n_o) // 2
         orifice = np.zeros(nx, dtype=bool)
         orifice[i0:i0 + n_o] = True
-        return cls(nx, ny, n.dx, n.dy, -n_ext * n.dy, n_ext, orifice)
+        return cls(nx, hy.size, n.dx, n.dy, -float(np.sum(hy[:n_ext])), n_ext, orifice, hy)
 
     @property
     def xc(self):
         return (np.arange(self.nx) + 0.5) * self.dx
 
     @property
+    def yf(self):
+        """Heights of the v-face rows (ny+1)."""
+        return self.y0 + np.concatenate([[0.0], np.cumsum(self.hy)])
+
+    @property
     def yc(self):
-        return self.y0 + (np.arange(self.ny) + 0.5) * self.dy
+        return self.y0 + np.cumsum(self.hy) - 0.5 * self.hy
+
+    @property
+    def hv(self):
+        """Height of the v-faces' control volumes (ny+1): the distance between the centres on
+        either side; a boundary face row takes its one cell's height."""
+        return np.concatenate([self.hy[:1], 0.5 * (self.hy[1:] + self.hy[:-1]), self.hy[-1:]])
+
+    @property
+    def vol(self):
+        """Cell areas (ny, 1) [m^2], per unit depth."""
+        return (self.dx * self.hy)[:, None]
 
     @property
     def orifice_offset(self) -> float:
@@ -97,6 +117,23 @@ class BinGrid:
         if idx.size == 0:
             return 0.0
         return abs(0.5 * (idx[0] + idx[-1] + 1) * self.dx - 0.5 * self.nx * self.dx)
+
+
+def row_heights(height, extension, dy, dy_fine=None, fine_height=0.0):
+    """Row heights from the chamber's bottom up [m]: ``dy`` everywhere, or ``dy_fine`` through
+    the chamber and up to ``fine_height`` above the plate, whose top rows double in height
+    (2, 4, ... dy_fine up to dy/2, one row each) so no row is more than twice its neighbour."""
+    if dy_fine is None:
+        return np.full(int(round((height + extension) / dy)), float(dy))
+    graded = []
+    h = 2.0 * dy_fine
+    while h < dy * (1.0 - 1e-9):
+        graded.append(h)
+        h *= 2.0
+    n_fine = int(round((fine_height - sum(graded)) / dy_fine))
+    n_ext = int(round(extension / dy_fine))
+    n_top = int(round((height - fine_height) / dy))
+    return np.concatenate([np.full(n_ext + n_fine, float(dy_fine)), graded, np.full(n_top, float(dy))])
 
 
 def _upwind(a_minus, a_plus, vel):
@@ -253,7 +290,7 @@ class BinModel:
         self._corr = None             # limited face-eps corrections of the last transport (or None)
         self._wall0 = _time.perf_counter()
         self.w_now = 0.0              # orifice mass flux of the last step [kg/(s m)]
-        self.v_scale = float(np.sqrt(max(self.g, 1e-3) * grid.dy))
+        self.v_scale = float(np.sqrt(max(self.g, 1e-3) * grid.hy.min()))
         out = case.output
         self.series_interval, self.snapshot_interval = out.series_interval, out.snapshot_interval
         self.series = np.zeros((0, len(SERIES)))
@@ -295,10 +332,10 @@ class BinModel:
     def _strain(self, u, v):
         gr = self.grid
         dudx = (u[:, 1:] - u[:, :-1]) / gr.dx
-        dvdy = (v[1:, :] - v[:-1, :]) / gr.dy
+        dvdy = (v[1:, :] - v[:-1, :]) / gr.hy[:, None]
         # shear rate at interior corners; boundary corners copy the nearest interior one
         gxy = np.zeros((gr.ny + 1, gr.nx + 1))
-        gxy[1:-1, 1:-1] = (u[1:, 1:-1] - u[:-1, 1:-1]) / gr.dy + (v[1:-1, 1:] - v[1:-1, :-1]) / gr.dx
+        gxy[1:-1, 1:-1] = (u[1:, 1:-1] - u[:-1, 1:-1]) / gr.hv[1:-1, None] + (v[1:-1, 1:] - v[1:-1, :-1]) / gr.dx
         if gr.ny > 1:
             gxy[0, :], gxy[-1, :] = gxy[1, :], gxy[-2, :]
         if gr.nx > 1:
@@ -363,7 +400,7 @@ class BinModel:
         ny, nx = gr.ny, gr.nx
         a_p, a_w, a_e, a_s, a_n, b, active, eps_f = bin_kernels.assemble_u(
             eps, self._eps_mask, u, v, u_old, pr["mu_normal"], pr["lam"] * pr["dvdy"], pr["mc"], self.corner_plate,
-            self.u_wall, pr["p_mom"], self.rho_s, gr.dx, gr.dy, dt, num.eps_dilute)
+            self.u_wall, pr["p_mom"], self.rho_s, gr.dx, gr.hy, gr.hv, dt, num.eps_dilute)
         # the plate's wall corners; the faces of the rows above and under the plate touch them
         on = self.corner_plate[gr.j_plate].copy()
         on[0] = on[-1] = False
@@ -374,7 +411,7 @@ class BinModel:
             if self.no_slip:
                 mu_w = np.zeros((len(rows), nx + 1))
                 mu_w[:, 1:-1] = 0.5 * (pr["mu"][rows, 1:] + pr["mu"][rows, :-1])
-                coeff = mu_w * 2.0 / gr.dy
+                coeff = mu_w * 2.0 / gr.hy[rows][:, None]     # the face sits half a row off the plate
             else:
                 pf_w = np.zeros((len(rows), nx + 1))
                 pf_w[:, 1:-1] = 0.5 * (pr["p_f"][rows, 1:] + pr["p_f"][rows, :-1])
@@ -400,7 +437,7 @@ class BinModel:
         ny, nx = gr.ny, gr.nx
         a_p, a_w, a_e, a_s, a_n, b, active, eps_f = bin_kernels.assemble_v(
             eps, self._eps_mask, u, v, v_old, pr["mu_normal"], pr["lam"] * pr["dudx"], pr["mc"], self.v_wall,
-            pr["p_mom"], self.rho_s, self.g, gr.dx, gr.dy, dt, num.eps_dilute)
+            pr["p_mom"], self.rho_s, self.g, gr.dx, gr.hy, gr.hv, dt, num.eps_dilute)
         rows = self.bin_vrows.copy()
         rows[-1] = False
         cols = [0, nx - 1]                  # both side walls at once: arrays (2, ny+1)
@@ -417,7 +454,7 @@ class BinModel:
             coeff = self._wall_coeff(np.minimum(eps_f[:, cols].T, num.eps_cap), np.maximum(th_w, num.theta_floor),
                                      v[:, cols].T, pf_w)
         for k, col in enumerate(cols):
-            a_p[:, col] += np.where(rows & active[:, col], coeff[k] * gr.dy, 0.0)
+            a_p[:, col] += np.where(rows & active[:, col], coeff[k] * gr.hv, 0.0)
         lim = num.momentum_scheme
         if lim != "upwind":
             vol = gr.dx * gr.dy
@@ -451,11 +488,11 @@ class BinModel:
     # ----------------------------------------------------------------- continuity
     def _face_fluxes(self, u, v):
         """Volume fluxes per unit depth through the faces [m^2/s]: (Fx (ny, nx+1), Fy (ny+1, nx))."""
-        return u * self.grid.dy, v * self.grid.dx
+        return u * self.grid.hy[:, None], v * self.grid.dx
 
     def _transport_matrix(self, u, v, dt):
         """Implicit upwind continuity: V/dt eps + sum_out F eps_P - sum_in F eps_nb."""
-        return bin_kernels.transport_matrix(u, v, self.grid.dx, self.grid.dy, dt)
+        return bin_kernels.transport_matrix(u, v, self.grid.dx, self.grid.hy, dt)
 
     def _corrections(self, eps, u, v):
         """The limited corrections to the upwind face eps (``numerics.eps_scheme``); None for
@@ -474,7 +511,7 @@ class BinModel:
         iterate): stores them in ``self._corr`` for the fluxes of Theta and of the boundaries."""
         gr = self.grid
         mats = self._transport_matrix(u, v, dt)
-        rhs0 = eps_old * (gr.dx * gr.dy / dt)
+        rhs0 = eps_old * (gr.vol / dt)
         self._corr = self._corrections(eps_old if x0 is None else x0, u, v)
         if self._corr is None:
             eps = _solve_5pt(*mats, rhs0, x0=x0)
@@ -517,11 +554,11 @@ class BinModel:
         ex, ey = self._face_eps(eps, u, v, self._corrections(eps, u, v))
         # the stiff-pressure term D_f = eps_f A_f^2 d_f (bin_kernels.eps_correction)
         a_p, a_w, a_e, a_s, a_n, rhs, resid_max = bin_kernels.eps_correction(
-            eps, eps_old, u, v, ex, ey, du, dv, k, gr.dx, gr.dy, dt)
+            eps, eps_old, u, v, ex, ey, du, dv, k, gr.dx, gr.hy, dt)
         e = _solve_5pt(a_p, a_w, a_e, a_s, a_n, rhs, rtol=INNER_RTOL)
         ke = k * e
         u_c = np.zeros_like(u)
-        u_c[:, 1:-1] = -du[:, 1:-1] * gr.dy * (ke[:, 1:] - ke[:, :-1])
+        u_c[:, 1:-1] = -du[:, 1:-1] * gr.hy[:, None] * (ke[:, 1:] - ke[:, :-1])
         v_c = np.zeros_like(v)
         v_c[1:-1] = -dv[1:-1] * gr.dx * (ke[1:] - ke[:-1])
         return u_c, v_c, resid_max
@@ -549,7 +586,7 @@ class BinModel:
         a_p, a_w, a_e, a_s, a_n, b = bin_kernels.assemble_theta(
             eps, eps_old, theta_old, th_star, u, v, ex, ey, f(kin.kappa_s), f(kin.mu_s), f(kin.mu_b), f(kin.p_s),
             f(kin.dp_s_dtheta), f(kin.dissipation), pr["div"], pr["ss"], dense, self.rho_s, self.eta,
-            gr.dx, gr.dy, dt, num.eps_dilute)
+            gr.dx, gr.hy, gr.hv, dt, num.eps_dilute)
         if not self.no_slip:
             self._theta_walls(a_p, b, eps, th_star, u, v, dense)
         bin_kernels.hold_cells(a_p, a_w, a_e, a_s, a_n, b, ~dense, num.theta_initial)
@@ -568,7 +605,7 @@ class BinModel:
             jj.append(rows)
             ii.append(np.full(rows.size, col))
             slip.append(0.5 * (v[rows + 1, col] + v[rows, col]))
-            area.append(np.full(rows.size, gr.dy))
+            area.append(gr.hy[rows])
         for j in (gr.j_plate, gr.j_plate - 1):
             if not 0 <= j < gr.ny:
                 continue
@@ -671,7 +708,9 @@ class BinModel:
         carry_v[1:-1] = 0.5 * (self.eps[1:] + self.eps[:-1]) > 1e-3
         carry_u = np.zeros_like(self.u, dtype=bool)
         carry_u[:, 1:-1] = 0.5 * (self.eps[:, 1:] + self.eps[:, :-1]) > 1e-3
-        vmax = max(float(np.max(np.abs(self.v[carry_v]), initial=0.0)) / gr.dy,
+        # |v| over the smaller of the two cells a v-face joins
+        h_v = np.concatenate([gr.hy[:1], np.minimum(gr.hy[1:], gr.hy[:-1]), gr.hy[-1:]])[:, None]
+        vmax = max(float(np.max((np.abs(self.v) / h_v)[carry_v], initial=0.0)),
                    float(np.max(np.abs(self.u[carry_u]), initial=0.0)) / gr.dx, 1e-12)
         return self.num.cfl / vmax
 
@@ -756,8 +795,8 @@ class BinModel:
     def mass(self, region: str = "all") -> float:
         """Solids mass per unit depth [kg/m] in the whole domain, or in the bin (above the plate)."""
         gr = self.grid
-        e = self.eps if region == "all" else self.eps[gr.j_plate:]
-        return self.rho_s * float(np.sum(e)) * gr.dx * gr.dy
+        rows = slice(None) if region == "all" else slice(gr.j_plate, None)
+        return self.rho_s * float(np.sum(np.sum(self.eps[rows], axis=1) * gr.hy[rows])) * gr.dx
 
     def pressure(self) -> np.ndarray:
         """P_s + P_f at cell centres [Pa] for the current state."""

@@ -9,7 +9,10 @@ needs a closure (the Johnson-Jackson wall coefficients, the kinetic-theory prope
 in ``bin2d``, in numpy, and is added to the arrays these kernels return.
 
 Conventions: u-faces (ny, nx+1), v-faces (ny+1, nx), corners (ny+1, nx+1), cells (ny, nx);
-a coefficient a_W of row P multiplies the west unknown in a_P x_P - sum a_nb x_nb = b.
+a coefficient a_W of row P multiplies the west unknown in a_P x_P - sum a_nb x_nb = b. The
+grid is uniform in x (dx); rows may differ in height: hy (ny) are the cell heights, hv (ny+1)
+the distances between the centres on either side of each v-face row (the v control volumes;
+a boundary row takes its cell's height). On a uniform grid both are dy everywhere.
 """
 from __future__ import annotations
 
@@ -45,7 +48,7 @@ def corner_mu(mu, harmonic):
 
 
 @numba.njit(cache=True)
-def assemble_u(eps, em, u, v, u_old, mn, lam_dvdy, mc, wallc, u_wall, p, rho, dx, dy, dt, eps_dilute):
+def assemble_u(eps, em, u, v, u_old, mn, lam_dvdy, mc, wallc, u_wall, p, rho, dx, hy, hv, dt, eps_dilute):
     """x-momentum on the u-faces (bin2d._solve_u without the plate traction).
 
     Mass rho eps_f V/dt; normal viscous stress (2 mu + lambda) du/dx implicit, lambda dv/dy
@@ -55,7 +58,6 @@ def assemble_u(eps, em, u, v, u_old, mn, lam_dvdy, mc, wallc, u_wall, p, rho, dx
     """
     ny, nx1 = u.shape
     nx = nx1 - 1
-    vol = dx * dy
     a_p, a_w, a_e, a_s, a_n, b = _zero_system(ny, nx1)
     eps_f = np.zeros((ny, nx1))
     active = np.zeros((ny, nx1), dtype=np.bool_)
@@ -64,6 +66,8 @@ def assemble_u(eps, em, u, v, u_old, mn, lam_dvdy, mc, wallc, u_wall, p, rho, dx
             eps_f[j, i] = 0.5 * (eps[j, i] + eps[j, i - 1])
             active[j, i] = (0.5 * (em[j, i] + em[j, i - 1]) >= eps_dilute) and not u_wall[j, i]
     for j in range(ny):
+        dy = hy[j]
+        vol = dx * dy
         for i in range(nx1):
             mass = rho * eps_f[j, i] * vol / dt
             bb = mass * u_old[j, i]
@@ -78,9 +82,9 @@ def assemble_u(eps, em, u, v, u_old, mn, lam_dvdy, mc, wallc, u_wall, p, rho, dx
                 bb += (lam_dvdy[j, i] - lam_dvdy[j, i - 1]) * dy
             # corner shear above (corner row j+1) and below (corner row j)
             if j < ny - 1 and not wallc[j + 1, i]:
-                an = mc[j + 1, i] * dx / dy
+                an = mc[j + 1, i] * dx / hv[j + 1]
             if j > 0 and not wallc[j, i]:
-                as_ = mc[j, i] * dx / dy
+                as_ = mc[j, i] * dx / hv[j]
             tau_top = 0.0
             if j + 1 < ny and not wallc[j + 1, i] and 0 < i < nx:
                 tau_top = mc[j + 1, i] * (v[j + 1, i] - v[j + 1, i - 1]) / dx
@@ -92,7 +96,6 @@ def assemble_u(eps, em, u, v, u_old, mn, lam_dvdy, mc, wallc, u_wall, p, rho, dx
                 bb -= (p[j, i] - p[j, i - 1]) * dy
             # convection, non-conservative upwind
             cu = rho * eps_f[j, i] * vol / dx
-            cv = rho * eps_f[j, i] * vol / dy
             uu = u[j, i]
             if i > 0:
                 aw += cu * max(uu, 0.0)
@@ -100,10 +103,11 @@ def assemble_u(eps, em, u, v, u_old, mn, lam_dvdy, mc, wallc, u_wall, p, rho, dx
                 ae += cu * max(-uu, 0.0)
             if interior:
                 vau = 0.25 * (v[j, i] + v[j, i - 1] + v[j + 1, i] + v[j + 1, i - 1])
+                # du/dy upwind over the distance to the neighbouring u-face row
                 if j > 0:
-                    as_ += cv * max(vau, 0.0)
+                    as_ += rho * eps_f[j, i] * vol / hv[j] * max(vau, 0.0)
                 if j < ny - 1:
-                    an += cv * max(-vau, 0.0)
+                    an += rho * eps_f[j, i] * vol / hv[j + 1] * max(-vau, 0.0)
             a_w[j, i], a_e[j, i], a_s[j, i], a_n[j, i] = aw, ae, as_, an
             a_p[j, i] = mass + aw + ae + as_ + an
             b[j, i] = bb
@@ -111,14 +115,13 @@ def assemble_u(eps, em, u, v, u_old, mn, lam_dvdy, mc, wallc, u_wall, p, rho, dx
 
 
 @numba.njit(cache=True)
-def assemble_v(eps, em, u, v, v_old, mn, lam_dudx, mc, v_wall, p, rho, g, dx, dy, dt, eps_dilute):
+def assemble_v(eps, em, u, v, v_old, mn, lam_dudx, mc, v_wall, p, rho, g, dx, hy, hv, dt, eps_dilute):
     """y-momentum on the v-faces (bin2d._solve_v without the side-wall traction and the
     boundary rows): as ``assemble_u`` with the axes swapped, plus gravity. The boundary
     face rows take the cell value as eps_f. Returns (a_p, a_w, a_e, a_s, a_n, b, active, eps_f).
     """
     ny1, nx = v.shape
     ny = ny1 - 1
-    vol = dx * dy
     a_p, a_w, a_e, a_s, a_n, b = _zero_system(ny1, nx)
     eps_f = np.zeros((ny1, nx))
     active = np.zeros((ny1, nx), dtype=np.bool_)
@@ -131,6 +134,8 @@ def assemble_v(eps, em, u, v, v_old, mn, lam_dudx, mc, v_wall, p, rho, g, dx, dy
             active[j, i] = (0.5 * (em[j, i] + em[j - 1, i]) >= eps_dilute) and not v_wall[j, i]
     for j in range(ny1):
         interior = 0 < j < ny
+        dy = hv[j]
+        vol = dx * dy
         for i in range(nx):
             mass = rho * eps_f[j, i] * vol / dt
             bb = mass * v_old[j, i] - rho * eps_f[j, i] * g * vol
@@ -139,8 +144,8 @@ def assemble_v(eps, em, u, v, v_old, mn, lam_dudx, mc, v_wall, p, rho, g, dx, dy
             as_ = 0.0
             an = 0.0
             if interior:
-                an = mn[j, i] * dx / dy
-                as_ = mn[j - 1, i] * dx / dy
+                an = mn[j, i] * dx / hy[j]
+                as_ = mn[j - 1, i] * dx / hy[j - 1]
                 bb += (lam_dudx[j, i] - lam_dudx[j - 1, i]) * dx
             if i < nx - 1:
                 ae = mc[j, i + 1] * dy / dx
@@ -156,12 +161,12 @@ def assemble_v(eps, em, u, v, v_old, mn, lam_dudx, mc, v_wall, p, rho, g, dx, dy
             if interior:
                 bb -= (p[j, i] - p[j - 1, i]) * dx
             cu = rho * eps_f[j, i] * vol / dx
-            cv = rho * eps_f[j, i] * vol / dy
             vv = v[j, i]
+            # dv/dy upwind over the height of the cell between this face row and the next
             if j > 0:
-                as_ += cv * max(vv, 0.0)
+                as_ += rho * eps_f[j, i] * vol / hy[j - 1] * max(vv, 0.0)
             if j < ny:
-                an += cv * max(-vv, 0.0)
+                an += rho * eps_f[j, i] * vol / hy[j] * max(-vv, 0.0)
             if interior:
                 uav = 0.25 * (u[j, i + 1] + u[j, i] + u[j - 1, i + 1] + u[j - 1, i])
                 if i > 0:
@@ -200,13 +205,14 @@ def finish(a_p, a_w, a_e, a_s, a_n, b, active, fixed_val, link_s, link_n, x_prev
 
 
 @numba.njit(cache=True)
-def transport_matrix(u, v, dx, dy, dt):
+def transport_matrix(u, v, dx, hy, dt):
     """Implicit upwind continuity: V/dt eps + sum_out F eps_P - sum_in F eps_nb, with the face
-    volume fluxes F = u dy, v dx; the boundary faces only let solids out."""
+    volume fluxes F = u hy, v dx; the boundary faces only let solids out."""
     ny, nx = u.shape[0], v.shape[1]
-    vol = dx * dy
     a_p, a_w, a_e, a_s, a_n, _ = _zero_system(ny, nx)
     for j in range(ny):
+        dy = hy[j]
+        vol = dx * dy
         for i in range(nx):
             fw, fe = u[j, i] * dy, u[j, i + 1] * dy
             fs, fn = v[j, i] * dx, v[j + 1, i] * dx
@@ -223,17 +229,18 @@ def transport_matrix(u, v, dx, dy, dt):
 
 
 @numba.njit(cache=True)
-def eps_correction(eps, eps_old, u, v, ex, ey, du, dv, k, dx, dy, dt):
+def eps_correction(eps, eps_old, u, v, ex, ey, du, dv, k, dx, hy, dt):
     """MFIX's solids-fraction correction system (bin2d._eps_correction): the upwind transport
     matrix plus the stiff-pressure diffusion D_f = eps_f A_f^2 d_f acting on K_cp e', and the
     right side -(mass residual of the starred field, face eps ex, ey). Returns the five
     coefficient arrays, the right side and max |residual| V^-1 dt."""
     ny, nx = eps.shape
-    vol = dx * dy
-    a_p, a_w, a_e, a_s, a_n = transport_matrix(u, v, dx, dy, dt)
+    a_p, a_w, a_e, a_s, a_n = transport_matrix(u, v, dx, hy, dt)
     rhs = np.empty((ny, nx))
     rmax = 0.0
     for j in range(ny):
+        dy = hy[j]
+        vol = dx * dy
         for i in range(nx):
             gw = ex[j, i] * u[j, i] * dy
             ge = ex[j, i + 1] * u[j, i + 1] * dy
@@ -241,7 +248,7 @@ def eps_correction(eps, eps_old, u, v, ex, ey, du, dv, k, dx, dy, dt):
             gn = ey[j + 1, i] * v[j + 1, i] * dx
             resid = vol * (eps[j, i] - eps_old[j, i]) / dt + ge - gw + gn - gs
             rhs[j, i] = -resid
-            rmax = max(rmax, abs(resid))
+            rmax = max(rmax, abs(resid) / vol)
             dfw = ex[j, i] * dy * dy * du[j, i] if i > 0 else 0.0
             dfe = ex[j, i + 1] * dy * dy * du[j, i + 1] if i < nx - 1 else 0.0
             dfs = ey[j, i] * dx * dx * dv[j, i] if j > 0 else 0.0
@@ -255,21 +262,22 @@ def eps_correction(eps, eps_old, u, v, ex, ey, du, dv, k, dx, dy, dt):
                 a_n[j, i] += dfn * k[j + 1, i]
             if j > 0:
                 a_s[j, i] += dfs * k[j - 1, i]
-    return a_p, a_w, a_e, a_s, a_n, rhs, rmax / vol * dt
+    return a_p, a_w, a_e, a_s, a_n, rhs, rmax * dt
 
 
 @numba.njit(cache=True)
 def assemble_theta(eps, eps_old, theta_old, theta_star, u, v, ex, ey, kappa, mu_s, mu_b, p_s, dp_s_dtheta,
-                   dissipation, div, ss, dense, rho, eta, dx, dy, dt, eps_dilute):
+                   dissipation, div, ss, dense, rho, eta, dx, hy, hv, dt, eps_dilute):
     """Granular energy (eq 3) in the mass-flux form (bin2d._solve_theta without the wall
     fluxes and the held cells): accumulation 3/2 rho eps V/dt, upwind convection by the
     transport's mass fluxes, conduction with harmonic face conductivities between cells that
     both carry energy, production 2 mu_s S:S + eta mu_b (div v)^2 - P_s div v (the expansion
     part implicit), dissipation linearised J ~ 3/2 J*/T* T - J*/2."""
     ny, nx = eps.shape
-    vol = dx * dy
     a_p, a_w, a_e, a_s, a_n, b = _zero_system(ny, nx)
     for j in range(ny):
+        dy = hy[j]
+        vol = dx * dy
         for i in range(nx):
             mw = 1.5 * rho * ex[j, i] * u[j, i] * dy
             me = 1.5 * rho * ex[j, i + 1] * u[j, i + 1] * dy
@@ -291,11 +299,11 @@ def assemble_theta(eps, eps_old, theta_old, theta_star, u, v, ex, ey, kappa, mu_
                 aw += kx
                 ap += kx
             if j < ny - 1 and dense[j, i] and dense[j + 1, i]:
-                ky = 2.0 / (1.0 / max(kappa[j + 1, i], MU_FLOOR) + 1.0 / max(kappa[j, i], MU_FLOOR)) * dx / dy
+                ky = 2.0 / (1.0 / max(kappa[j + 1, i], MU_FLOOR) + 1.0 / max(kappa[j, i], MU_FLOOR)) * dx / hv[j + 1]
                 an += ky
                 ap += ky
             if j > 0 and dense[j, i] and dense[j - 1, i]:
-                ky = 2.0 / (1.0 / max(kappa[j, i], MU_FLOOR) + 1.0 / max(kappa[j - 1, i], MU_FLOOR)) * dx / dy
+                ky = 2.0 / (1.0 / max(kappa[j, i], MU_FLOOR) + 1.0 / max(kappa[j - 1, i], MU_FLOOR)) * dx / hv[j]
                 as_ += ky
                 ap += ky
             d = div[j, i]

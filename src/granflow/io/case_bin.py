@@ -1,6 +1,7 @@
 """Case model of the 2D bin discharge (continuum), DESIGN.md section 3 (paper figs 1-2)."""
 from __future__ import annotations
 
+import math
 from typing import Literal
 
 from pydantic import Field, model_validator
@@ -39,7 +40,11 @@ class BinNumerics(Frozen):
     """Grid, time step and outer-iteration controls (NUMERICS.md sections 1 and 3)."""
 
     dx: float = Field(0.002, gt=0.0, description="cell width [m]")
-    dy: float = Field(0.005, gt=0.0, description="cell height [m]")
+    dy: float = Field(0.005, gt=0.0, description="cell height [m] (above the fine zone, if there is one)")
+    dy_fine: float | None = Field(None, gt=0.0, description=(
+        "cell height of a fine zone over the orifice [m]: from the chamber's bottom up to fine_height above the "
+        "plate, its top cells doubling in height up to dy; dy / dy_fine a power of two. None: dy everywhere"))
+    fine_height: float = Field(0.1, gt=0.0, description="top of the fine zone above the plate [m] (a multiple of dy)")
     dt_initial: float = Field(1e-4, gt=0.0, description="first time step [s]")
     dt_min: float = Field(1e-7, gt=0.0, description="smallest time step before the run gives up [s]")
     dt_max: float = Field(5e-3, gt=0.0, description="largest time step [s]")
@@ -105,10 +110,28 @@ class BinCase(Frozen):
         n_o = g.orifice / n.dx
         if abs(n_o - round(n_o)) > 1e-6:
             raise ValueError(f"geometry.orifice = {g.orifice!r}: must be a whole number of cells of dx = {n.dx!r}")
-        for key, length in (("height", g.height), ("extension", g.extension)):
-            ny = length / n.dy
-            if abs(ny - round(ny)) > 1e-6:
-                raise ValueError(f"numerics.dy = {n.dy!r}: must divide geometry.{key} = {length!r}")
+        if n.dy_fine is None:
+            for key, length in (("height", g.height), ("extension", g.extension)):
+                ny = length / n.dy
+                if abs(ny - round(ny)) > 1e-6:
+                    raise ValueError(f"numerics.dy = {n.dy!r}: must divide geometry.{key} = {length!r}")
+        else:
+            ratio = n.dy / n.dy_fine
+            if not (ratio > 1.5 and abs(ratio - 2.0 ** round(math.log2(ratio))) < 1e-6):
+                raise ValueError(f"numerics.dy_fine = {n.dy_fine!r}: dy / dy_fine must be a power of two (2, 4, 8, ...), "
+                                 f"dy = {n.dy!r}")
+            for key, length, h in (("height", g.height, n.dy), ("extension", g.extension, n.dy_fine)):
+                ny = length / h
+                if abs(ny - round(ny)) > 1e-6:
+                    which = "dy" if h == n.dy else "dy_fine"
+                    raise ValueError(f"numerics.{which} = {h!r}: must divide geometry.{key} = {length!r}")
+            k = n.fine_height / n.dy
+            if abs(k - round(k)) > 1e-6 or not n.fine_height < g.height:
+                raise ValueError(f"numerics.fine_height = {n.fine_height!r}: must be a multiple of dy = {n.dy!r} "
+                                 f"below geometry.height = {g.height!r}")
+            if n.eps_scheme != "upwind" or n.momentum_scheme != "upwind":
+                raise ValueError("numerics.dy_fine: the limited schemes (eps_scheme, momentum_scheme) need a uniform "
+                                 "grid; use \"upwind\" with a fine zone")
         if not n.dt_min <= n.dt_initial <= n.dt_max:
             raise ValueError(f"numerics.dt_initial = {n.dt_initial!r}: must lie in [dt_min, dt_max]")
         return self
