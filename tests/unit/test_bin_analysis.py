@@ -82,34 +82,35 @@ def test_bin_case_refuses_impossible_values(override, key):
 def test_every_case_of_every_beverloo_preset_resolves(preset):
     # the full preset is run only by hand (hours): its cases must at least load and be what
     # the study says (8 main runs, 4 capped, the fill check, both models on three grids)
-    from granflow.studies.beverloo import GRIDS, ORIFICES, study_cases
+    from granflow.studies.beverloo import GRID_DY, ORIFICES, dy_orifice, study_cases
 
     entries = study_cases(preset, cap=10.0, checks=True)
     roles = [e[3] for e in entries]
     assert roles.count("main") == 2 * len(ORIFICES)
     assert roles.count("cap") == len(ORIFICES)
     assert roles.count("fill") == 1
-    assert roles.count("grid") == 2 * len(GRIDS)
-    grids = {(e[2].numerics.dx, e[2].numerics.dy) for e in entries if e[3] == "grid"}
-    assert grids == set(GRIDS)
+    assert roles.count("grid") == 2 * len(GRID_DY)
+    grids = {(e[2].numerics.dx, dy_orifice(e[2].numerics)) for e in entries if e[3] == "grid"}
+    assert grids == {(0.002, dy) for dy in GRID_DY}
     assert all(e[2].frictional.mu_f_max == 10.0 for e in entries if e[3] == "cap")
 
 
 def test_check_lines_recover_order_and_grid_limit_of_a_known_sequence():
     # W(h) = W_inf + c h^p on grids refined by 2: the Richardson step must give back p and
     # W_inf exactly (p = 1.5, W_inf = 10, c = 4: an analytic sequence, not a run)
-    from granflow.studies.beverloo import GRIDS, check_lines
+    from granflow.studies.beverloo import GRID_DY, check_lines
 
     def row(model, role, dx, dy, w, fill=0.8, d_o=0.02):
-        return dict(model=model, role=role, dx=dx, dy=dy, W=w, W_err=0.01, found=True, fill=fill, D_o=d_o, cells=1)
+        return dict(model=model, role=role, dx=dx, dy=dy, dy_o=dy, W=w, W_err=0.01, found=True, fill=fill, D_o=d_o,
+                    cells=1)
 
-    rows = [row("S-S", "grid", dx, dy, 10.0 + 4.0 * (dy / GRIDS[-1][1]) ** 1.5) for dx, dy in GRIDS]
+    rows = [row("S-S", "grid", 0.002, dy, 10.0 + 4.0 * (dy / GRID_DY[-1]) ** 1.5) for dy in GRID_DY]
     rows += [row("S-S", "main", 0.002, 0.005, 12.0, d_o=0.016), row("S-S", "fill", 0.002, 0.005, 12.6, fill=0.53, d_o=0.016)]
     text = "\n".join(check_lines(rows))
-    assert "dy 10/5/2.5 mm: order 1.50, limit 10.00" in text
+    assert "dy over the orifice 10/5/2.5 mm: order 1.50, limit 10.00" in text
     assert "limit W = 10.00 kg/(s m)" in text
     # 4 * 2^1.5 / 10 and 4 / 10
-    assert "the shipped grid (dy 5 mm) is 113.1 % above it, the finest 40.0 %" in text
+    assert "the shipped grid (5 mm over the orifice) is 113.1 % above it, the finest 40.0 %" in text
     assert "ratio 1.050" in text
 
 
@@ -120,32 +121,32 @@ def test_check_lines_give_every_triple_of_four_grids_and_use_the_finest_for_the_
     from granflow.studies.beverloo import check_lines, grid_levels
 
     grids = grid_levels([20, 10, 5, 2.5])
-    assert grids == ((0.002, 0.02), (0.002, 0.01), (0.002, 0.005), (0.002, 0.0025))
-    w = [10.0 + 4.0 * (dy / 0.0025) ** 2 for _, dy in grids]     # 266, 74, 26, 14
+    assert grids == (0.02, 0.01, 0.005, 0.0025)
+    w = [10.0 + 4.0 * (dy / 0.0025) ** 2 for dy in grids]     # 266, 74, 26, 14
     w[-1] = 16.0
-    rows = [dict(model="S-R-O", role="grid", dx=dx, dy=dy, W=x, W_err=0.01, found=True, D_o=0.02, cells=1)
-            for (dx, dy), x in zip(grids, w)]
+    rows = [dict(model="S-R-O", role="grid", dx=0.002, dy=max(dy, 0.005), dy_o=dy, W=x, W_err=0.01, found=True,
+                 D_o=0.02, cells=1) for dy, x in zip(grids, w)]
     # main runs exactly on Beverloo's law with C = 1.5: the fit gives 1.5, and the grid-limit
     # estimate scales it by W_limit / W_shipped = 13.368 / 26
     for d_o in (0.014, 0.02):
-        rows.append(dict(model="S-R-O", role="main", dx=0.002, dy=0.005, W=1.5 * 1500.0 * math.sqrt(9.81) * d_o**1.5,
+        rows.append(dict(model="S-R-O", role="main", dx=0.002, dy=0.005, dy_o=0.005, W=1.5 * 1500.0 * math.sqrt(9.81) * d_o**1.5,
                          W_err=0.0, found=True, D_o=d_o, fill=0.8, rho_B=1500.0))
     text = "\n".join(check_lines(rows))
     assert "S-R-O's C would be 0.77 in the grid limit (shipped grid: 1.50" in text
-    assert "dy 20/10/5 mm: order 2.00, limit 10.00" in text
+    assert "dy over the orifice 20/10/5 mm: order 2.00, limit 10.00" in text
     # last triple 74, 26, 16: d1/d2 = 48/10, p = log2(4.8) = 2.263, limit 16 - 10/(4.8-1) = 13.368
-    assert "dy 10/5/2.5 mm: order 2.26, limit 13.37" in text
+    assert "dy over the orifice 10/5/2.5 mm: order 2.26, limit 13.37" in text
     assert "limit W = 13.37 kg/(s m)" in text
-    assert "shipped grid (dy 5 mm) is 94.5 % above it, the finest 19.7 %" in text   # 26/13.368, 16/13.368
+    assert "shipped grid (5 mm over the orifice) is 94.5 % above it, the finest 19.7 %" in text   # 26/13.368, 16/13.368
 
 
 def test_check_lines_say_when_the_finest_grids_do_not_converge_monotonically():
     from granflow.studies.beverloo import check_lines
 
-    rows = [dict(model="S-S", role="grid", dx=0.002, dy=dy, W=x, W_err=0.01, found=True, D_o=0.02, cells=1)
+    rows = [dict(model="S-S", role="grid", dx=0.002, dy=dy, dy_o=dy, W=x, W_err=0.01, found=True, D_o=0.02, cells=1)
             for dy, x in ((0.01, 20.0), (0.005, 18.0), (0.0025, 19.0))]
     text = "\n".join(check_lines(rows))
-    assert "dy 10/5/2.5 mm: no monotone convergence" in text and "W = 20.00, 18.00, 19.00" in text
+    assert "dy over the orifice 10/5/2.5 mm: no monotone convergence" in text and "W = 20.00, 18.00, 19.00" in text
     assert "limit W" not in text
 
 
@@ -162,9 +163,27 @@ def test_grid_levels_refuse_what_gives_no_richardson_estimate(dy_mm, needle):
 def test_study_cases_take_the_given_grid_levels():
     from granflow.studies.beverloo import grid_levels, study_cases
 
+    from granflow.studies.beverloo import dy_orifice
+
     grids = grid_levels([10, 5, 2.5, 1.25])
     entries = study_cases("full", grids=grids, checks=True)
-    assert sorted(e[2].numerics.dy for e in entries if e[3] == "grid") == sorted(2 * [g[1] for g in grids])
+    levels = [e[2].numerics for e in entries if e[3] == "grid"]
+    assert sorted(dy_orifice(n) for n in levels) == sorted(2 * list(grids))
+    # at and above the shipped 5 mm the rows are uniform; below it a fine zone under 5 mm rows
+    for n in levels:
+        if dy_orifice(n) >= 0.005:
+            assert n.dy_fine is None and n.dy == dy_orifice(n)
+        else:
+            assert n.dy == 0.005 and n.fine_height == 0.1
+
+
+def test_a_uniform_grid_level_under_a_shipped_fine_zone_is_uniform():
+    from granflow.continuum.bin2d import BinGrid
+    from granflow.studies.beverloo import grid_sets
+
+    shipped = load_case("cases/bin_ss.toml", ["numerics.dy_fine=0.0025"]).numerics
+    case = load_case("cases/bin_ss.toml", ["numerics.dy_fine=0.0025", "geometry.extension=0.04", *grid_sets(shipped, 0.01)])
+    assert np.all(BinGrid.from_case(case).hy == 0.01)
 
 
 def test_cap_lines_give_the_ratio_or_say_there_is_no_plateau():

@@ -11,6 +11,8 @@ from granflow.io.case import load_case
 def test_uniform_rows_are_dy_everywhere():
     hy = row_heights(1.0, 0.04, 0.005)
     assert hy.size == 208 and np.all(hy == 0.005)
+    # a "fine zone" as high as dy is the uniform grid (how a grid check makes one uniform)
+    assert np.array_equal(row_heights(1.0, 0.04, 0.005, 0.005, 0.1), hy)
 
 
 def test_fine_zone_rows_add_up_and_grade_by_at_most_two():
@@ -42,7 +44,6 @@ def test_grid_puts_the_plate_on_a_face_and_the_cells_where_the_rows_say():
 
 @pytest.mark.parametrize("sets, needle", [
     (["numerics.dy_fine=0.002"], "power of two"),
-    (["numerics.dy_fine=0.005"], "power of two"),                         # ratio 1: no fine zone
     (["numerics.dy_fine=0.0025", "numerics.fine_height=0.0125"], "numerics.fine_height"),
     (["numerics.dy_fine=0.0025", "numerics.fine_height=1.0"], "numerics.fine_height"),
     (["numerics.dy_fine=0.0025", "geometry.extension=0.001"], "numerics.dy_fine"),

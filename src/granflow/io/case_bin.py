@@ -43,7 +43,8 @@ class BinNumerics(Frozen):
     dy: float = Field(0.005, gt=0.0, description="cell height [m] (above the fine zone, if there is one)")
     dy_fine: float | None = Field(None, gt=0.0, description=(
         "cell height of a fine zone over the orifice [m]: from the chamber's bottom up to fine_height above the "
-        "plate, its top cells doubling in height up to dy; dy / dy_fine a power of two. None: dy everywhere"))
+        "plate, its top cells doubling in height up to dy; dy / dy_fine a power of two (1: uniform). None: dy "
+        "everywhere"))
     fine_height: float = Field(0.1, gt=0.0, description="top of the fine zone above the plate [m] (a multiple of dy)")
     dt_initial: float = Field(1e-4, gt=0.0, description="first time step [s]")
     dt_min: float = Field(1e-7, gt=0.0, description="smallest time step before the run gives up [s]")
@@ -117,8 +118,8 @@ class BinCase(Frozen):
                     raise ValueError(f"numerics.dy = {n.dy!r}: must divide geometry.{key} = {length!r}")
         else:
             ratio = n.dy / n.dy_fine
-            if not (ratio > 1.5 and abs(ratio - 2.0 ** round(math.log2(ratio))) < 1e-6):
-                raise ValueError(f"numerics.dy_fine = {n.dy_fine!r}: dy / dy_fine must be a power of two (2, 4, 8, ...), "
+            if not (ratio > 0.9 and abs(ratio - 2.0 ** round(math.log2(ratio))) < 1e-6):
+                raise ValueError(f"numerics.dy_fine = {n.dy_fine!r}: dy / dy_fine must be a power of two (1, 2, 4, ...), "
                                  f"dy = {n.dy!r}")
             for key, length, h in (("height", g.height, n.dy), ("extension", g.extension, n.dy_fine)):
                 ny = length / h
@@ -129,7 +130,7 @@ class BinCase(Frozen):
             if abs(k - round(k)) > 1e-6 or not n.fine_height < g.height:
                 raise ValueError(f"numerics.fine_height = {n.fine_height!r}: must be a multiple of dy = {n.dy!r} "
                                  f"below geometry.height = {g.height!r}")
-            if n.eps_scheme != "upwind" or n.momentum_scheme != "upwind":
+            if ratio > 1.5 and (n.eps_scheme != "upwind" or n.momentum_scheme != "upwind"):
                 raise ValueError("numerics.dy_fine: the limited schemes (eps_scheme, momentum_scheme) need a uniform "
                                  "grid; use \"upwind\" with a fine zone")
         if not n.dt_min <= n.dt_initial <= n.dt_max:

@@ -50,28 +50,30 @@ def cases_dir() -> Path:
     return Path(__file__).resolve().parent.parent / "cases"
 
 
-#: grids of the convergence check (dx, dy) [m], coarse to fine, at D_o = 2 cm: dy refined by 2
-#: around the shipped grid (the middle one) at the shipped dx. The plateau W depends on dy,
-#: the cell height over the orifice's acceleration zone, far more than on dx: on a 30 cm bin at
-#: D_o = 2 cm, S-S gave W = 20.98 / 20.97 kg/(s m) at dx = 4 / 2 mm (dy 5 mm) but 22.93 / 20.97 /
-#: 20.25 at dy = 10 / 5 / 2.5 mm (dx 2 mm), and about 21.5 at dx = 1 mm (W still drifting at
-#: 0.4 s): refining dx raises W a little, refining dy lowers it. The earlier check refined both
-#: together (10x20, 5x10, 2.5x5 mm), which mixed the two opposite errors.
-GRIDS = ((0.002, 0.01), (0.002, 0.005), (0.002, 0.0025))
+#: cell heights over the orifice of the convergence check [m], coarse to fine, at D_o = 2 cm
+#: and the shipped dx. The plateau W depends on the cell height over the orifice's acceleration
+#: zone far more than on dx: on a 30 cm bin at D_o = 2 cm, S-S gave W = 20.98 / 20.97 kg/(s m)
+#: at dx = 4 / 2 mm (dy 5 mm) but 22.93 / 20.97 / 20.25 at dy = 10 / 5 / 2.5 mm (dx 2 mm), and
+#: about 21.5 at dx = 1 mm (W still drifting at 0.4 s). And only the rows near the orifice
+#: matter: on the 1 m bin, S-S gave 23.34 with 2.5 mm rows up to 10 cm and 5 mm above, against
+#: 23.27 with 2.5 mm everywhere (24.71 at 5 mm). So a level finer than the shipped dy is a fine
+#: zone (``numerics.dy_fine``, up to the case's ``fine_height``) under the shipped rows, at a
+#: fraction of the cost; a level at or above the shipped dy is a uniform grid.
+GRID_DY = (0.01, 0.005, 0.0025)
 #: the grid runs stop here [s]: the plateau starts by 0.15 s, and 1 s of it gives W to +-0.03
 GRID_T_END = 1.2
 GRID_ORIFICE = 0.02
-#: free-fall chamber of the grid runs [m]: a whole number of cells of every dy in GRIDS (the
+#: free-fall chamber of the grid runs [m]: a whole number of cells of every level (the
 #: shipped 2.5 cm is not one of 1 cm)
 GRID_EXTENSION = 0.04
 
 
 def grid_levels(dy_mm=None):
-    """The (dx, dy) grids of the convergence check [m] from cell heights in mm, coarse to fine
-    (``None``: ``GRIDS``). At least three, each half the one before, so that every three in a
-    row give an observed order and a Richardson estimate; dx stays the shipped 2 mm."""
+    """The cell heights over the orifice of the convergence check [m] from values in mm, coarse
+    to fine (``None``: ``GRID_DY``). At least three, each half the one before, so that every
+    three in a row give an observed order and a Richardson estimate."""
     if dy_mm is None:
-        return GRIDS
+        return GRID_DY
     dy = [float(x) for x in dy_mm]
     given = ",".join(f"{x:g}" for x in dy)
     if len(dy) < 3:
@@ -82,8 +84,20 @@ def grid_levels(dy_mm=None):
         if abs(a / b - 2.0) > 1e-9:
             raise InputError(f"--grid-dy = {given}: each cell height must be half the one before "
                              f"({a:g} then {b:g} mm)")
-    dx = GRIDS[0][0]
-    return tuple((dx, round(x * 1e-3, 12)) for x in dy)
+    return tuple(round(x * 1e-3, 12) for x in dy)
+
+
+def grid_sets(shipped, dy_o):
+    """Case overrides of the grid level whose rows over the orifice are ``dy_o`` high, from the
+    shipped numerics: uniform rows at or above the shipped dy, a fine zone under it below."""
+    if dy_o >= shipped.dy * (1.0 - 1e-9):   # (dy_fine = dy: a shipped fine zone made uniform)
+        return [f"numerics.dy={dy_o}"] + ([] if shipped.dy_fine is None else [f"numerics.dy_fine={dy_o}"])
+    return [f"numerics.dy={shipped.dy}", f"numerics.dy_fine={dy_o}", f"numerics.fine_height={shipped.fine_height}"]
+
+
+def dy_orifice(numerics):
+    """Height of the rows over the orifice [m]: the fine zone's, or dy."""
+    return numerics.dy if numerics.dy_fine is None else numerics.dy_fine
 
 
 def study_cases(preset="quick", cap=None, checks=None, grids=None):
@@ -91,7 +105,8 @@ def study_cases(preset="quick", cap=None, checks=None, grids=None):
 
     role "main": both models at the four orifices; "cap": S-S with mu_f <= cap [Pa s];
     "fill": S-S at D_o = 1.6 cm with two thirds of the fill height (the plateau must not depend
-    on it); "grid": both models at D_o = 2 cm on the grids of ``grids`` (default ``GRIDS``).
+    on it); "grid": both models at D_o = 2 cm on the levels ``grids`` of the rows over the
+    orifice [m] (default ``GRID_DY``; see ``grid_sets``).
     ``checks`` (default: on for the full preset only) adds the fill and grid runs.
     """
     checks = (preset == "full") if checks is None else checks
@@ -112,10 +127,11 @@ def study_cases(preset="quick", cap=None, checks=None, grids=None):
         out.append(("S-S", 0.016, load_case(cases_dir() / MODELS["S-S"], base + [
             "geometry.orifice=0.016", f"geometry.fill_height={fill}", f"name=bin_ss_16mm_fill{round(fill * 100)}cm"]), "fill"))
         for model, fname in MODELS.items():
-            for dx, dy in (GRIDS if grids is None else grids):
+            shipped = load_case(cases_dir() / fname, base).numerics
+            for dy in (GRID_DY if grids is None else grids):
                 sets = base + [f"geometry.orifice={GRID_ORIFICE}", f"geometry.extension={GRID_EXTENSION}",
-                               f"numerics.dx={dx}", f"numerics.dy={dy}", f"output.t_end={GRID_T_END}",
-                               f"name=bin_{_tag(model)}_20mm_dx{dx * 1000:g}mm_dy{dy * 1000:g}mm"]
+                               f"output.t_end={GRID_T_END}", *grid_sets(shipped, dy),
+                               f"name=bin_{_tag(model)}_20mm_dx{shipped.dx * 1000:g}mm_dyo{dy * 1000:g}mm"]
                 try:
                     case = load_case(cases_dir() / fname, sets)
                 except InputError as exc:    # name the grid level, which the user gave
@@ -183,6 +199,7 @@ def beverloo_study(out_dir="results", preset="quick", cap=None, scheduler=None, 
         pl = detect_plateau(ds["time"].values, ds["W"].values, out.plateau_min, out.plateau_tol, out.w_window)
         c_run = float(beverloo_c(pl.w_mean, a["rho_B"], a["orifice_width"], case.geometry.g)) if pl.found else math.nan
         rows.append(dict(model=model, D_o=d_o, role=role, dx=case.numerics.dx, dy=case.numerics.dy,
+                         dy_o=dy_orifice(case.numerics),
                          fill=case.geometry.fill_height, found=pl.found, W=pl.w_mean, W_err=pl.w_err,
                          t0=pl.t_start, t1=pl.t_end, C=c_run, eps_reached=a["eps_reached"],
                          cells=a["cells"], cap_time=a["cap_time"], wall=a.get("run_wall_time_s", a["wall_time"]), rho_B=a["rho_B"],
@@ -256,10 +273,10 @@ def _tables(rows, fits, out_dir, preset, cap):
 
     buf = io.StringIO(newline="")
     wr = csv.writer(buf)
-    wr.writerow(["model", "role", "dx_m", "dy_m", "fill_m", "D_o_m", "plateau_found", "W_kg_per_s_m", "W_stderr", "plateau_t0_s", "plateau_t1_s",
+    wr.writerow(["model", "role", "dx_m", "dy_m", "dy_orifice_m", "fill_m", "D_o_m", "plateau_found", "W_kg_per_s_m", "W_stderr", "plateau_t0_s", "plateau_t1_s",
                  "C_run", "eps_reached", "cap_active_s", "wall_s"])
     for r in rows:
-        wr.writerow([r["model"], r["role"], r["dx"], r["dy"], r["fill"], r["D_o"], int(r["found"]), r["W"], r["W_err"], r["t0"], r["t1"], r["C"],
+        wr.writerow([r["model"], r["role"], r["dx"], r["dy"], r["dy_o"], r["fill"], r["D_o"], int(r["found"]), r["W"], r["W_err"], r["t0"], r["t1"], r["C"],
                      r["eps_reached"], r["cap_time"], r["wall"]])
     wr.writerow([])
     wr.writerow(["model", "C_fit", "C_ci95", "exponent", "exponent_ci95", "C_paper", "exponent_paper"])
@@ -328,15 +345,16 @@ def check_lines(rows, cap=None):
     grid_rows = [r for r in rows if r["role"] == "grid"]
     if grid_rows:
         lines += ["", f"Grid convergence of the plateau W at D_o = {100 * GRID_ORIFICE:.0f} cm:", "",
-                  "| model | dx [mm] | dy [mm] | cells | plateau | W [kg/(s m)] |", "|---|---|---|---|---|---|"]
+                  "| model | dx [mm] | dy over the orifice [mm] | dy above [mm] | cells | plateau | W [kg/(s m)] |",
+                  "|---|---|---|---|---|---|---|"]
         for r in grid_rows:
-            lines.append(f"| {r['model']} | {1000 * r['dx']:g} | {1000 * r['dy']:g} | {r.get('cells', '')} | "
-                         f"{'yes' if r['found'] else 'NO'} | {r['W']:.2f} +- {r['W_err']:.2f} |")
+            lines.append(f"| {r['model']} | {1000 * r['dx']:g} | {1000 * r['dy_o']:g} | {1000 * r['dy']:g} | "
+                         f"{r.get('cells', '')} | {'yes' if r['found'] else 'NO'} | {r['W']:.2f} +- {r['W_err']:.2f} |")
         lines.append("")
         for model in dict.fromkeys(r["model"] for r in grid_rows):
-            levels = sorted(((r["dy"], r["W"]) for r in grid_rows if r["model"] == model), reverse=True)
+            levels = sorted(((r["dy_o"], r["W"]) for r in grid_rows if r["model"] == model), reverse=True)
             main = [r for r in rows if r["role"] == "main" and r["model"] == model]
-            text, factor = _grid_lines(model, levels, main[0]["dy"] if main else None)
+            text, factor = _grid_lines(model, levels, main[0]["dy_o"] if main else None)
             lines += text
             found = [r for r in main if r["found"]]
             if factor is not None and len(found) >= 2:
@@ -369,7 +387,7 @@ def _grid_lines(model, levels, shipped_dy):
     for k in range(len(ws) - 2):
         est = richardson(*ws[k:k + 3])
         span = "/".join(f"{1000 * h:g}" for h in dys[k:k + 3])
-        parts.append(f"dy {span} mm: " + ("no monotone convergence" if est is None else
+        parts.append(f"dy over the orifice {span} mm: " + ("no monotone convergence" if est is None else
                                         f"order {est[0]:.2f}, limit {est[1]:.2f}"))
         limit = est[1] if est is not None else None
     text = f"- {model}: " + "; ".join(parts)
@@ -379,6 +397,6 @@ def _grid_lines(model, levels, shipped_dy):
     factor = None
     if shipped_dy is not None and any(abs(h - shipped_dy) < 1e-12 for h in dys):
         w_s = ws[[abs(h - shipped_dy) < 1e-12 for h in dys].index(True)]
-        text += f" the shipped grid (dy {1000 * shipped_dy:g} mm) is {100 * (w_s / limit - 1):.1f} % above it,"
+        text += f" the shipped grid ({1000 * shipped_dy:g} mm over the orifice) is {100 * (w_s / limit - 1):.1f} % above it,"
         factor = limit / w_s
     return [text + f" the finest {100 * (ws[-1] / limit - 1):.1f} %"], factor
