@@ -62,7 +62,8 @@ def test_fit_beverloo_recovers_c_and_the_exponent():
 def test_orifice_is_centred_to_half_a_cell(d_o, n_open, offset):
     case = load_case("cases/bin_ss.toml", [f"geometry.orifice={d_o}"])
     gr = BinGrid.from_case(case)
-    assert (gr.nx, gr.ny) == (40, 205)           # 8 cm / 2 mm; (100 + 2.5) cm / 5 mm
+    # 8 cm / 2 mm; rows: the 2.5 cm chamber and 20 cm of 2.5 mm (10 + 80), 80 cm of 5 mm (160)
+    assert (gr.nx, gr.ny) == (40, 250)
     assert int(gr.orifice.sum()) == n_open
     assert gr.orifice_offset == pytest.approx(offset)
 
@@ -81,7 +82,7 @@ def test_bin_case_refuses_impossible_values(override, key):
 @pytest.mark.parametrize("preset", ["full", "quick", "tiny"])
 def test_every_case_of_every_beverloo_preset_resolves(preset):
     # the full preset is run only by hand (hours): its cases must at least load and be what
-    # the study says (8 main runs, 4 capped, the fill check, both models on three grids)
+    # the study says (8 main runs, 4 capped, the fill check, both models on four grids)
     from granflow.studies.beverloo import GRID_DY, ORIFICES, dy_orifice, study_cases
 
     entries = study_cases(preset, cap=10.0, checks=True)
@@ -98,13 +99,14 @@ def test_every_case_of_every_beverloo_preset_resolves(preset):
 def test_check_lines_recover_order_and_grid_limit_of_a_known_sequence():
     # W(h) = W_inf + c h^p on grids refined by 2: the Richardson step must give back p and
     # W_inf exactly (p = 1.5, W_inf = 10, c = 4: an analytic sequence, not a run)
-    from granflow.studies.beverloo import GRID_DY, check_lines
+    from granflow.studies.beverloo import check_lines
 
     def row(model, role, dx, dy, w, fill=0.8, d_o=0.02):
         return dict(model=model, role=role, dx=dx, dy=dy, dy_o=dy, W=w, W_err=0.01, found=True, fill=fill, D_o=d_o,
                     cells=1)
 
-    rows = [row("S-S", "grid", 0.002, dy, 10.0 + 4.0 * (dy / GRID_DY[-1]) ** 1.5) for dy in GRID_DY]
+    levels = (0.01, 0.005, 0.0025)
+    rows = [row("S-S", "grid", 0.002, dy, 10.0 + 4.0 * (dy / levels[-1]) ** 1.5) for dy in levels]
     rows += [row("S-S", "main", 0.002, 0.005, 12.0, d_o=0.016), row("S-S", "fill", 0.002, 0.005, 12.6, fill=0.53, d_o=0.016)]
     text = "\n".join(check_lines(rows))
     assert "dy over the orifice 10/5/2.5 mm: order 1.50, limit 10.00" in text
@@ -171,10 +173,10 @@ def test_study_cases_take_the_given_grid_levels():
     assert sorted(dy_orifice(n) for n in levels) == sorted(2 * list(grids))
     # at and above the shipped 5 mm the rows are uniform; below it a fine zone under 5 mm rows
     for n in levels:
-        if dy_orifice(n) >= 0.005:
-            assert n.dy_fine is None and n.dy == dy_orifice(n)
+        if dy_orifice(n) >= 0.005:       # dy_fine = dy: the shipped fine zone made uniform
+            assert n.dy_fine in (None, n.dy) and n.dy == dy_orifice(n)
         else:
-            assert n.dy == 0.005 and n.fine_height == 0.1
+            assert n.dy == 0.005 and n.fine_height == 0.2
 
 
 def test_a_uniform_grid_level_under_a_shipped_fine_zone_is_uniform():

@@ -5,7 +5,7 @@ import numpy as np
 from granflow.continuum.bin2d import BinModel
 from granflow.io.case import load_case
 
-TINY = ["numerics.dx=0.01", "numerics.dy=0.02", "geometry.orifice=0.02", "geometry.height=0.2",
+TINY = ["numerics.dx=0.01", "numerics.dy=0.02", "numerics.dy_fine=0.02", "geometry.orifice=0.02", "geometry.height=0.2",
         "geometry.fill_height=0.14", "geometry.extension=0.04", "numerics.dt_initial=5e-4",
         "numerics.cfl=5.0"]
 DT_LIMIT = 1e-3   # [s] the fake outer iterations fail above this step

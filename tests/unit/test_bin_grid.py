@@ -37,7 +37,7 @@ def test_grid_puts_the_plate_on_a_face_and_the_cells_where_the_rows_say():
     assert np.allclose(gr.hv[1:-1], np.diff(gr.yc))
     # the initial bed fills 0 < y < 80 cm whatever the rows: the same mass as the uniform grid
     m_fine = BinModel(case).mass("bin")
-    m_uni = BinModel(load_case("cases/bin_ss.toml", ["geometry.extension=0.04"])).mass("bin")
+    m_uni = BinModel(load_case("cases/bin_ss.toml", ["geometry.extension=0.04", "numerics.dy_fine=0.005"])).mass("bin")
     assert m_fine == pytest.approx(m_uni, rel=1e-12)
     assert m_uni == pytest.approx(0.6 * 2500.0 * 0.08 * 0.8, rel=1e-12)
 

@@ -15,7 +15,7 @@ from granflow.studies import beverloo as bv
 from granflow.studies import couette as cs
 from granflow.studies.paper import paper_study
 
-TINY_BIN = ["numerics.dy=0.02", "geometry.height=0.2", "geometry.fill_height=0.14", "geometry.extension=0.04",
+TINY_BIN = ["numerics.dy=0.02", "numerics.dy_fine=0.02", "geometry.height=0.2", "geometry.fill_height=0.14", "geometry.extension=0.04",
             "output.t_end=0.1", "output.plateau_min=0.03", "output.w_window=0.01"]
 
 

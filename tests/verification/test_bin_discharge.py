@@ -11,7 +11,7 @@ from granflow.continuum.bin_analysis import checkerboard_ratio
 from granflow.io.case import load_case
 
 #: 8 x 22 cells of 1 cm: a 20 cm bin filled to 15 cm, a 2 cm orifice, a 2 cm free-fall channel
-SMALL = ["numerics.dx=0.01", "numerics.dy=0.01", "geometry.orifice=0.02", "geometry.height=0.2",
+SMALL = ["numerics.dx=0.01", "numerics.dy=0.01", "numerics.dy_fine=0.01", "geometry.orifice=0.02", "geometry.height=0.2",
          "geometry.fill_height=0.15", "geometry.extension=0.02"]
 T_RUN = 0.12  # [s]: the orifice flow is established (W within ~10 % of its plateau) by then
 

@@ -10,7 +10,7 @@ from granflow.io.case import load_case
 #: Outer iterations converged 100x tighter than the discharge defaults: the default tol_vel
 #: (1e-3 of sqrt(g dy) ~ 3e-4 m/s) lets a bed at rest creep at that speed (about 4e-4 m/s seen),
 #: so stillness can only be asked of a solve converged below the speed it is tested at.
-REST = ["numerics.dx=0.01", "numerics.dy=0.01", "geometry.orifice=0.0", "geometry.height=0.2",
+REST = ["numerics.dx=0.01", "numerics.dy=0.01", "numerics.dy_fine=0.01", "geometry.orifice=0.0", "geometry.height=0.2",
         "geometry.fill_height=0.1", "geometry.extension=0.0", "wall.phi=0.0", "wall.delta_w_deg=0.0",
         "numerics.tol_vel=1e-5", "numerics.tol_eps=1e-7"]
 

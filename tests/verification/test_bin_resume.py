@@ -7,7 +7,7 @@ from granflow.continuum.bin2d import BinModel
 from granflow.io.case import load_case
 from granflow.simulation import Simulation
 
-TINY = ["numerics.dx=0.01", "numerics.dy=0.02", "geometry.orifice=0.02", "geometry.height=0.2",
+TINY = ["numerics.dx=0.01", "numerics.dy=0.02", "numerics.dy_fine=0.02", "geometry.orifice=0.02", "geometry.height=0.2",
         "geometry.fill_height=0.14", "geometry.extension=0.04", "output.t_end=0.06",
         "output.w_window=0.02", "output.series_interval=0.005", "output.snapshot_interval=0.02",
         "output.plateau_min=0.02"]

@@ -78,7 +78,7 @@ class BinGrid:
         g, n = case.geometry, case.numerics
         nx = int(round(g.width / n.dx))
         hy = row_heights(g.height, g.extension, n.dy, n.dy_fine, n.fine_height)
-        n_ext = int(round(g.extension / (n.dy if n.dy_fine is None else n.dy_fine)))
+        n_ext = int(round(g.extension / hy[0]))
         n_o = int(round(g.orifice / n.dx))
         # centred; if nx - n_o is odd the orifice sits dx/2 off centre (its width stays exact)
         i0 = (nx - n_o) // 2
@@ -123,7 +123,7 @@ def row_heights(height, extension, dy, dy_fine=None, fine_height=0.0):
     """Row heights from the chamber's bottom up [m]: ``dy`` everywhere, or ``dy_fine`` through
     the chamber and up to ``fine_height`` above the plate, whose top rows double in height
     (2, 4, ... dy_fine up to dy/2, one row each) so no row is more than twice its neighbour."""
-    if dy_fine is None:
+    if dy_fine is None or dy_fine >= dy * (1.0 - 1e-9):
         return np.full(int(round((height + extension) / dy)), float(dy))
     graded = []
     h = 2.0 * dy_fine

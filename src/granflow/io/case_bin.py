@@ -45,7 +45,10 @@ class BinNumerics(Frozen):
         "cell height of a fine zone over the orifice [m]: from the chamber's bottom up to fine_height above the "
         "plate, its top cells doubling in height up to dy; dy / dy_fine a power of two (1: uniform). None: dy "
         "everywhere"))
-    fine_height: float = Field(0.1, gt=0.0, description="top of the fine zone above the plate [m] (a multiple of dy)")
+    fine_height: float = Field(0.2, gt=0.0, description=(
+        "top of the fine zone above the plate [m] (a multiple of dy). S-R-O needs about 10 orifice widths: on the "
+        "1 m bin at D_o = 2 cm with 2.5 mm rows it gave W = 18.64 with the zone up to 10 cm, 19.06 up to 20 cm, "
+        "19.14 with 2.5 mm everywhere"))
     dt_initial: float = Field(1e-4, gt=0.0, description="first time step [s]")
     dt_min: float = Field(1e-7, gt=0.0, description="smallest time step before the run gives up [s]")
     dt_max: float = Field(5e-3, gt=0.0, description="largest time step [s]")
@@ -111,14 +114,16 @@ class BinCase(Frozen):
         n_o = g.orifice / n.dx
         if abs(n_o - round(n_o)) > 1e-6:
             raise ValueError(f"geometry.orifice = {g.orifice!r}: must be a whole number of cells of dx = {n.dx!r}")
-        if n.dy_fine is None:
+        if n.dy_fine is None or n.dy_fine >= n.dy * (1.0 - 1e-9):    # uniform (dy_fine = dy says so too)
+            if n.dy_fine is not None and abs(n.dy_fine / n.dy - 1.0) > 1e-6:
+                raise ValueError(f"numerics.dy_fine = {n.dy_fine!r}: must not exceed dy = {n.dy!r}")
             for key, length in (("height", g.height), ("extension", g.extension)):
                 ny = length / n.dy
                 if abs(ny - round(ny)) > 1e-6:
                     raise ValueError(f"numerics.dy = {n.dy!r}: must divide geometry.{key} = {length!r}")
         else:
             ratio = n.dy / n.dy_fine
-            if not (ratio > 0.9 and abs(ratio - 2.0 ** round(math.log2(ratio))) < 1e-6):
+            if abs(ratio - 2.0 ** round(math.log2(ratio))) > 1e-6:
                 raise ValueError(f"numerics.dy_fine = {n.dy_fine!r}: dy / dy_fine must be a power of two (1, 2, 4, ...), "
                                  f"dy = {n.dy!r}")
             for key, length, h in (("height", g.height, n.dy), ("extension", g.extension, n.dy_fine)):
@@ -130,7 +135,7 @@ class BinCase(Frozen):
             if abs(k - round(k)) > 1e-6 or not n.fine_height < g.height:
                 raise ValueError(f"numerics.fine_height = {n.fine_height!r}: must be a multiple of dy = {n.dy!r} "
                                  f"below geometry.height = {g.height!r}")
-            if ratio > 1.5 and (n.eps_scheme != "upwind" or n.momentum_scheme != "upwind"):
+            if n.eps_scheme != "upwind" or n.momentum_scheme != "upwind":
                 raise ValueError("numerics.dy_fine: the limited schemes (eps_scheme, momentum_scheme) need a uniform "
                                  "grid; use \"upwind\" with a fine zone")
         if not n.dt_min <= n.dt_initial <= n.dt_max:

@@ -9,7 +9,8 @@ Writes into ``out_dir``:
   model the fitted C (least squares of W = C rho_B g^0.5 D_o^1.5, per unit depth) and the
   exponent of a log-log fit W ~ D_o^b, with 95 % intervals, beside the paper's values.
 
-Presets. ``full``: the shipped cases (dx = 2 mm, dy = 5 mm, 1 m bin filled to 80 cm, 3 s).
+Presets. ``full``: the shipped cases (dx = 2 mm; rows of 2.5 mm up to 20 cm above the plate, 5 mm
+above; 1 m bin filled to 80 cm, 2 s).
 ``quick``: dy = 2 cm, a 30 cm bin filled to 20 cm, 0.4 s, CFL 1 and a time step that grows
 while the outer iterations converge within 12 (Beverloo's rate does not depend on the fill
 height, which the full preset checks with one run at another fill); ``tiny``:
@@ -32,15 +33,15 @@ MODELS = {"S-S": "bin_ss.toml", "S-R-O": "bin_sro.toml"}
 PAPER = {"S-S": (1.08, 1.4), "S-R-O": (0.61, 1.9)}   # (C, exponent) from the paper's fig 2
 PRESETS = {
     "full": [],
-    "quick": ["numerics.dy=0.02", "geometry.height=0.3", "geometry.fill_height=0.2",
+    "quick": ["numerics.dy=0.02", "numerics.dy_fine=0.02", "geometry.height=0.3", "geometry.fill_height=0.2",
               "geometry.extension=0.04", "numerics.cfl=1.0", "numerics.easy_outer=12",
               "output.t_end=0.4", "output.plateau_min=0.15", "output.w_window=0.04"],
-    "tiny": ["numerics.dy=0.02", "geometry.height=0.2", "geometry.fill_height=0.14",
+    "tiny": ["numerics.dy=0.02", "numerics.dy_fine=0.02", "numerics.fine_height=0.1", "geometry.height=0.2", "geometry.fill_height=0.14",
              "geometry.extension=0.04", "output.t_end=0.2", "output.plateau_min=0.05",
              "output.w_window=0.02"],
 }
 PRESET_NOTE = {
-    "full": "full preset: the shipped cases (dx 2 mm, dy 5 mm, 1 m bin, 80 cm fill)",
+    "full": "full preset: the shipped cases (dx 2 mm, dy 2.5 mm up to 20 cm and 5 mm above, 1 m bin, 80 cm fill)",
     "quick": "QUICK preset: dy = 2 cm, 30 cm bin filled to 20 cm, 0.4 s, CFL 1 -- not the paper's grid or fill",
     "tiny": "TINY preset: plumbing only, dy = 2 cm, 20 cm bin, 0.2 s -- no physics to read",
 }
@@ -59,7 +60,7 @@ def cases_dir() -> Path:
 #: 23.27 with 2.5 mm everywhere (24.71 at 5 mm). So a level finer than the shipped dy is a fine
 #: zone (``numerics.dy_fine``, up to the case's ``fine_height``) under the shipped rows, at a
 #: fraction of the cost; a level at or above the shipped dy is a uniform grid.
-GRID_DY = (0.01, 0.005, 0.0025)
+GRID_DY = (0.01, 0.005, 0.0025, 0.00125)
 #: the grid runs stop here [s]: the plateau starts by 0.15 s, and 1 s of it gives W to +-0.03
 GRID_T_END = 1.2
 GRID_ORIFICE = 0.02
