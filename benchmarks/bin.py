@@ -3,8 +3,10 @@ models, beside OpenFOAM's figure for this bin on this machine class. Appends to 
 
     .venv/bin/python benchmarks/bin.py [--t-sim 0.1] [--orifice 0.014]
 
-Each model runs the shipped case at its default grid (dx = 2 mm, dy = 5 mm: 40 x 205 = 8200
-cells with the 2.5 cm free-fall channel) from the initial fill. Two figures per model, wall time
+Each model runs the shipped case from the initial fill on two grids: "uniform" (dx = 2 mm,
+dy = 5 mm everywhere: 40 x 205 = 8200 cells with the 2.5 cm free-fall channel, the grid of the
+issue's 8000-cell goal and of the earlier entries) and "shipped" (the case's own: 2.5 mm rows up
+to 20 cm above the plate, 40 x 250 = 10000 cells, and half the time step near the orifice). Two figures per model, wall time
 / simulated time: the start-up, t = 0 to ``--warmup`` (the fill compacts and the outflow starts,
 with small steps), and the discharge after it, ``--warmup`` to ``--warmup + --t-sim`` (what
 most of a 3 s run costs). Earlier entries of RESULTS.md timed only t = 0.02-0.04 s, inside the
@@ -30,11 +32,12 @@ from granflow.io.case import load_case
 
 HERE = Path(__file__).resolve().parent
 CASES = {"S-S": "cases/bin_ss.toml", "S-R-O": "cases/bin_sro.toml"}
+GRIDS = {"uniform": ["numerics.dy_fine=0.005"], "shipped": []}   # dy_fine = dy: uniform rows
 OPENFOAM = (440.0, 1700.0)  # [s wall per s simulated], NUMERICS.md section 6 (quoted)
 
 
-def measure(path, orifice, t_sim, warmup):
-    case = load_case(HERE.parent / path, [f"geometry.orifice={orifice}"])
+def measure(path, orifice, t_sim, warmup, sets=()):
+    case = load_case(HERE.parent / path, [f"geometry.orifice={orifice}", *sets])
     m = BinModel(case)
     t0 = time.perf_counter()
     while m.time < warmup:
@@ -53,6 +56,7 @@ def main(argv=None):
     ap.add_argument("--t-sim", type=float, default=0.2, help="simulated seconds timed [s]")
     ap.add_argument("--warmup", type=float, default=0.3, help="simulated seconds before timing [s]")
     ap.add_argument("--orifice", type=float, default=0.014, help="orifice width [m]")
+    ap.add_argument("--grid", choices=["uniform", "shipped", "both"], default="both")
     ap.add_argument("--no-append", action="store_true")
     args = ap.parse_args(argv)
     stamp = dt.datetime.now(dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
@@ -60,12 +64,13 @@ def main(argv=None):
     load0 = os.getloadavg()[0]
     cmd = "`.venv/bin/python benchmarks/bin.py " + " ".join(argv if argv is not None else sys.argv[1:]) + "`"
     lines = []
-    for label, path in CASES.items():
-        m, rate, steps, rej, sim, (rate0, steps0, rej0) = measure(path, args.orifice, args.t_sim, args.warmup)
+    grids = list(GRIDS) if args.grid == "both" else [args.grid]
+    for grid, (label, path) in ((g, c) for g in grids for c in CASES.items()):
+        m, rate, steps, rej, sim, (rate0, steps0, rej0) = measure(path, args.orifice, args.t_sim, args.warmup, GRIDS[grid])
         cells = m.grid.nx * m.grid.ny
         lo, hi = OPENFOAM
         lines.append(
-            f"- Bin discharge {label}, {cells} cells, D_o = {100 * args.orifice:.1f} cm: granflow "
+            f"- Bin discharge {label}, {grid} grid, {cells} cells, D_o = {100 * args.orifice:.1f} cm: granflow "
             f"{rate:.0f} s wall per simulated s over the discharge t = {args.warmup}-{args.warmup + args.t_sim} s "
             f"({steps} steps, {rej} rejected, mean dt {sim / max(steps, 1):.1e} s, W = {m.w_now:.2f} kg/(s m) at "
             f"t = {m.time:.3f} s), {rate0:.0f} s per simulated s over the start-up t = 0-{args.warmup} s "

@@ -930,9 +930,10 @@ def run_case(case, options):
         sim.resume()
     if not options.quiet:
         gr = model.grid
-        # measured (benchmarks/RESULTS.md, the full-preset runs of 2026-12-16 07:56 UTC, each beside
-        # another run on 2 cores): wall s per simulated s per cell at 8200 cells, whole 3 s runs
-        lo, hi = (0.013, 0.016) if model.srO else (0.0049, 0.0072)
+        # measured (benchmarks/RESULTS.md, the full-preset runs of 2026-12-16 09:10-09:50 UTC, each
+        # beside another run on 2 cores): wall s per simulated s per cell on the shipped grid (10000
+        # cells, 2.5 mm rows over the orifice), whole 2 s runs; a uniform 5 mm grid costs 0.7-0.9 times that
+        lo, hi = (0.0157, 0.0172) if model.srO else (0.0070, 0.0087)
         cost = gr.nx * gr.ny * case.output.t_end / 60.0
         print(f"bin {case.name}: {gr.nx} x {gr.ny} = {gr.nx * gr.ny} cells, t_end = {case.output.t_end} s, "
               f"dt {case.numerics.dt_initial:.0e}..{case.numerics.dt_max:.0e} s (adaptive); "
