@@ -9,7 +9,7 @@ issue's 8000-cell goal and of the earlier entries) and "shipped" (the case's own
 to 20 cm above the plate, 40 x 250 = 10000 cells, and half the time step near the orifice). Two figures per model, wall time
 / simulated time: the start-up, t = 0 to ``--warmup`` (the fill compacts and the outflow starts,
 with small steps), and the discharge after it, ``--warmup`` to ``--warmup + --t-sim`` (what
-most of a 3 s run costs). Earlier entries of RESULTS.md timed only t = 0.02-0.04 s, inside the
+most of a 2 s run costs). Earlier entries of RESULTS.md timed only t = 0.02-0.04 s, inside the
 start-up, which is not representative of a whole run.
 
 The peer's figure, 440-1700 s of wall time per simulated second for OpenFOAM v1912

@@ -197,7 +197,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="beverloo: also run S-S with mu_f capped at this value [Pa s] and report the ratio "
                         "(paper: default 10 Pa s = 100 poise, the paper's cap)")
     p.add_argument("--checks", action="store_true",
-                   help="beverloo: add the fill-height and three-grid checks (always on in the full preset)")
+                   help="beverloo: add the fill-height and grid checks (always on in the full preset)")
     p.add_argument("--grid-dy", default=None, metavar="MM,MM,MM",
                    help="beverloo, paper: cell heights of the grid check [mm], coarse to fine, at least three, each half "
                         "the one before (default 10,5,2.5); turns the checks on. Finished levels are reused")
