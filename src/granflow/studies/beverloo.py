@@ -55,10 +55,11 @@ def cases_dir() -> Path:
 #: and the shipped dx. The plateau W depends on the cell height over the orifice's acceleration
 #: zone far more than on dx: on a 30 cm bin at D_o = 2 cm, S-S gave W = 20.98 / 20.97 kg/(s m)
 #: at dx = 4 / 2 mm (dy 5 mm) but 22.93 / 20.97 / 20.25 at dy = 10 / 5 / 2.5 mm (dx 2 mm), and
-#: about 21.5 at dx = 1 mm (W still drifting at 0.4 s). And only the rows near the orifice
-#: matter: on the 1 m bin, S-S gave 23.34 with 2.5 mm rows up to 10 cm and 5 mm above, against
-#: 23.27 with 2.5 mm everywhere (24.71 at 5 mm). So a level finer than the shipped dy is a fine
-#: zone (``numerics.dy_fine``, up to the case's ``fine_height``) under the shipped rows, at a
+#: about 21.5 at dx = 1 mm (W still drifting at 0.4 s). And the rows far above the orifice
+#: matter little: on the 1 m bin (1.2 s), S-S gave 23.48 with 2.5 mm rows up to 20 cm and 5 mm
+#: above, 23.27 with 2.5 mm everywhere, 24.71 at 5 mm; S-R-O 19.06 / 19.14 / 20.56 (but 18.64
+#: with the zone only up to 10 cm). So a level finer than the shipped dy is a fine zone
+#: (``numerics.dy_fine``, up to the case's ``fine_height``) under the shipped rows, at a
 #: fraction of the cost; a level at or above the shipped dy is a uniform grid.
 GRID_DY = (0.01, 0.005, 0.0025, 0.00125)
 #: the grid runs stop here [s]: the plateau starts by 0.15 s, and 1 s of it gives W to +-0.03
