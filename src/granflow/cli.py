@@ -200,7 +200,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="beverloo: add the fill-height and grid checks (always on in the full preset)")
     p.add_argument("--grid-dy", default=None, metavar="MM,MM,MM",
                    help="beverloo, paper: cell heights of the grid check [mm], coarse to fine, at least three, each half "
-                        "the one before (default 10,5,2.5); turns the checks on. Finished levels are reused")
+                        "the one before (default 10,5,2.5,1.25); turns the checks on. Finished levels are reused")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS", help="an existing dask scheduler")
     p.add_argument("--quiet", action="store_true", help="no progress display")
     p.set_defaults(func=_cmd_study)

@@ -114,23 +114,18 @@ class BinCase(Frozen):
         n_o = g.orifice / n.dx
         if abs(n_o - round(n_o)) > 1e-6:
             raise ValueError(f"geometry.orifice = {g.orifice!r}: must be a whole number of cells of dx = {n.dx!r}")
-        if n.dy_fine is None or n.dy_fine >= n.dy * (1.0 - 1e-9):    # uniform (dy_fine = dy says so too)
-            if n.dy_fine is not None and abs(n.dy_fine / n.dy - 1.0) > 1e-6:
-                raise ValueError(f"numerics.dy_fine = {n.dy_fine!r}: must not exceed dy = {n.dy!r}")
-            for key, length in (("height", g.height), ("extension", g.extension)):
-                ny = length / n.dy
-                if abs(ny - round(ny)) > 1e-6:
-                    raise ValueError(f"numerics.dy = {n.dy!r}: must divide geometry.{key} = {length!r}")
-        else:
-            ratio = n.dy / n.dy_fine
-            if abs(ratio - 2.0 ** round(math.log2(ratio))) > 1e-6:
-                raise ValueError(f"numerics.dy_fine = {n.dy_fine!r}: dy / dy_fine must be a power of two (1, 2, 4, ...), "
-                                 f"dy = {n.dy!r}")
-            for key, length, h in (("height", g.height, n.dy), ("extension", g.extension, n.dy_fine)):
-                ny = length / h
-                if abs(ny - round(ny)) > 1e-6:
-                    which = "dy" if h == n.dy else "dy_fine"
-                    raise ValueError(f"numerics.{which} = {h!r}: must divide geometry.{key} = {length!r}")
+        fine = n.dy_fine is not None and n.dy_fine < n.dy * (1.0 - 1e-9)   # dy_fine = dy: uniform
+        if n.dy_fine is not None and not fine and abs(n.dy_fine / n.dy - 1.0) > 1e-6:
+            raise ValueError(f"numerics.dy_fine = {n.dy_fine!r}: must not exceed dy = {n.dy!r}")
+        if fine and abs(n.dy / n.dy_fine - 2.0 ** round(math.log2(n.dy / n.dy_fine))) > 1e-6:
+            raise ValueError(f"numerics.dy_fine = {n.dy_fine!r}: dy / dy_fine must be a power of two (1, 2, 4, ...), "
+                             f"dy = {n.dy!r}")
+        ext_h, ext_name = (n.dy_fine, "dy_fine") if fine else (n.dy, "dy")
+        for key, length, h, name in (("height", g.height, n.dy, "dy"), ("extension", g.extension, ext_h, ext_name)):
+            rows = length / h
+            if abs(rows - round(rows)) > 1e-6:
+                raise ValueError(f"numerics.{name} = {h!r}: must divide geometry.{key} = {length!r}")
+        if fine:
             k = n.fine_height / n.dy
             if abs(k - round(k)) > 1e-6 or not n.fine_height < g.height:
                 raise ValueError(f"numerics.fine_height = {n.fine_height!r}: must be a multiple of dy = {n.dy!r} "

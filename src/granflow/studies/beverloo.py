@@ -109,9 +109,10 @@ def study_cases(preset="quick", cap=None, checks=None, grids=None):
     "fill": S-S at D_o = 1.6 cm with two thirds of the fill height (the plateau must not depend
     on it); "grid": both models at D_o = 2 cm on the levels ``grids`` of the rows over the
     orifice [m] (default ``GRID_DY``; see ``grid_sets``).
-    ``checks`` (default: on for the full preset only) adds the fill and grid runs.
+    ``checks`` (default: on for the full preset only, and whenever ``grids`` is given) adds the
+    fill and grid runs.
     """
-    checks = (preset == "full") if checks is None else checks
+    checks = True if grids is not None else (preset == "full") if checks is None else checks
     base = PRESETS[preset]
     out = []
     for model, fname in MODELS.items():
@@ -185,7 +186,7 @@ def beverloo_study(out_dir="results", preset="quick", cap=None, scheduler=None, 
     from granflow.studies.runs import run_many
 
     # every case resolves (or the input error is raised) before anything is written
-    entries = study_cases(preset, cap, True if grids is not None else checks, grids)
+    entries = study_cases(preset, cap, checks, grids)
     out_dir = Path(out_dir) / "beverloo"
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = run_many([e[2] for e in entries], out_dir / "runs", scheduler=scheduler, progress=progress,

@@ -38,7 +38,7 @@ def paper_study(out_dir="results", preset="quick", scheduler=None, progress=True
     t0 = time.perf_counter()
     # send every run of both studies out together
     dem_case, cont_cases = cs.study_cases(preset)
-    bin_entries = bv.study_cases(preset, cap, True if grids is not None else None, grids)
+    bin_entries = bv.study_cases(preset, cap, grids=grids)
     couette_runs = out_dir / "couette" / "runs"
     beverloo_runs = out_dir / "beverloo" / "runs"
     cases = [dem_case, *cont_cases.values(), *(e[2] for e in bin_entries)]
