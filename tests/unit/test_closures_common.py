@@ -115,6 +115,26 @@ def test_frictional_pressure_never_falls_with_eps_below_packing(name):
     assert np.all(np.diff(p_c) >= 0.0)
 
 
+@pytest.mark.parametrize("name", _registered("frictional"))
+@pytest.mark.parametrize("side", [-1.0, 1.0], ids=["compaction", "dilation"])
+def test_frictional_bulk_viscosity_is_the_slope_of_p_f_in_div_v(name, side):
+    """lambda_f = -dP_f/d(div v) at div v = 0, from the side the sign of div v selects (eq 20
+    switches its exponent n at div v = 0): a one-sided difference of P_f itself."""
+    entry = closures.entry("frictional", name)
+    params = entry.params()
+    onset = getattr(params, "eps_min", params.eps_max)
+    eps = np.concatenate([np.linspace(onset + 0.01, params.eps_max - 0.01, 8) if onset < params.eps_max else [],
+                          np.linspace(params.eps_max + 0.002, params.eps_max + 0.02, 4)])
+    theta, strain_sq = 1e-4, 1.0
+    lam = entry.func(eps, theta, side * 1e-300, strain_sq, params).lambda_f
+    h = 1e-7
+    p0 = entry.func(eps, theta, 0.0, strain_sq, params).p_f
+    p1 = entry.func(eps, theta, side * h, strain_sq, params).p_f
+    fd = -(p1 - p0) / (side * h)
+    np.testing.assert_allclose(lam, fd, rtol=1e-5, atol=1e-9 * np.max(np.abs(p0)) / h)
+    assert np.all(lam >= 0.0)
+
+
 # ----------------------------------------------------------------------------- wall
 @pytest.mark.parametrize("name", _registered("wall"))
 def test_wall_shape_and_signs(name):
@@ -131,4 +151,7 @@ def test_wall_shape_and_signs(name):
         assert np.all(np.isfinite(value)), field
     # the wall traction opposes the slip: same sign as u_slip (the bed is pulled back)
     assert np.all(res.shear_stress * u_slip >= 0.0)
+    # the implicit coefficient reproduces the traction wherever the slip is above its floor
+    moving = np.abs(u_slip) > params.slip_reg
+    np.testing.assert_allclose((res.implicit_coefficient * u_slip)[moving], res.shear_stress[moving], rtol=1e-12)
     assert np.all(res.production >= 0.0) and np.all(res.dissipation >= 0.0)

@@ -1,30 +1,77 @@
-"""Registry of closures by (kind, name).
+"""Registry of closures by (kind, name), with what each declares about itself.
 
-A closure is registered with the frozen parameter dataclass it takes, so a solver, the case
-loader and the common tests can build default parameters for any registered model::
+A closure is registered with the frozen parameter dataclass it takes, the case block (a
+pydantic model, ``granflow.spec.Frozen``) that a case file uses to select and configure it, and
+the capabilities a solver must know of without naming the closure::
 
-    @register("frictional", "schaeffer", SchaefferParams)
+    @register("frictional", "schaeffer", SchaefferParams, spec=SchaefferSpec,
+              regularisation="gdot0", theta_floor_above_packing=True)
     def schaeffer(eps_s, theta, div_v, strain_sq, params): ...
 
-``get(kind, name)`` returns the function; an unknown kind or name raises a ``KeyError`` whose
-message lists what is available.
+``get(kind, name)`` returns the function, ``entry(kind, name)`` the whole registration; an
+unknown kind or name raises a ``KeyError`` whose message lists what is available.
+
+Capabilities (all optional; the defaults describe a closure that needs nothing special):
+
+``regularisation``
+    Name of a parameter field holding a strain-rate regularisation [1/s] without which the
+    closure's viscosity is unbounded at rest (a plug has no finite steady solution). A steady
+    solver continues it down from a large value to the case's own; a case that must reach a
+    steady state refuses a value of zero.
+``theta_floor_above_packing``
+    Above the packing limit ``eps_max`` the solver holds Theta at its floor (MFIX's treatment
+    of the Schaeffer law, docs/physics.md#schaeffer-s-r-o).
+``critical_pressure``
+    ``f(eps_s, params) -> (p_c, dp_c_deps)``: the frictional pressure at rest (div v = 0), a
+    cheaper path for solvers that invert P(eps) many times. Default: the closure itself at
+    zero strain.
+``pressure``
+    Kinetic closures: ``f(eps_s, theta, params) -> (p_s, dp_s_deps, dp_s_dtheta, g0)``, the
+    pressure alone (a cheaper path for an inversion of P(eps)). Default: the closure itself.
+``monotone_limit``
+    ``f(params) -> eps``: the frictional pressure at rest rises monotonically on
+    (0, monotone_limit(params)); an inversion of P(eps) brackets its root there. Default 1.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Callable
 
 KINDS = ("radial", "kinetic", "frictional", "wall")
 
 
+def _up_to_one(params) -> float:
+    return 1.0
+
+
 @dataclass(frozen=True)
 class Entry:
-    """One registered closure: the function and its parameter class."""
+    """One registered closure: its function, parameter class, case block and capabilities."""
 
     kind: str
     name: str
     func: Callable
     params: type | None
+    spec: type | None = None
+    regularisation: str | None = None
+    theta_floor_above_packing: bool = False
+    critical_pressure: Callable | None = None
+    pressure: Callable | None = None
+    monotone_limit: Callable = field(default=_up_to_one)
+
+    def pressure_at_rest(self, eps_s, params):
+        """(p_c, dp_c/deps) of a frictional closure at div v = 0 and no strain."""
+        if self.critical_pressure is not None:
+            return self.critical_pressure(eps_s, params)
+        res = self.func(eps_s, 0.0, 0.0, 0.0, params)
+        return res.p_c, res.dp_c_deps
+
+    def kinetic_pressure(self, eps_s, theta, params):
+        """(p_s, dp_s/deps, dp_s/dtheta, g0) of a kinetic closure."""
+        if self.pressure is not None:
+            return self.pressure(eps_s, theta, params)
+        res = self.func(eps_s, theta, params)
+        return res.p_s, res.dp_s_deps, res.dp_s_dtheta, res.g0
 
 
 _REGISTRY: dict[str, dict[str, Entry]] = {kind: {} for kind in KINDS}
@@ -36,14 +83,20 @@ def _check_kind(kind: str) -> dict[str, Entry]:
     return _REGISTRY[kind]
 
 
-def register(kind: str, name: str, params: type | None = None) -> Callable[[Callable], Callable]:
-    """Decorator: register ``func`` as closure ``name`` of ``kind`` taking ``params``."""
+def register(kind: str, name: str, params: type | None = None, *, spec: type | None = None,
+             **capabilities) -> Callable[[Callable], Callable]:
+    """Decorator: register ``func`` as closure ``name`` of ``kind`` taking ``params``, with its
+    case block ``spec`` and ``capabilities`` (the module docstring lists them)."""
     table = _check_kind(kind)
+    if spec is not None:
+        tag = spec.model_fields.get("model")
+        if tag is None or getattr(tag.annotation, "__args__", None) != (name,):
+            raise TypeError(f"spec {spec.__name__} of {kind}/{name} needs a field model: Literal[{name!r}]")
 
     def decorator(func: Callable) -> Callable:
         if name in table:
             raise ValueError(f"closure {kind}/{name} is registered twice")
-        table[name] = Entry(kind, name, func, params)
+        table[name] = Entry(kind, name, func, params, spec, **capabilities)
         func.closure_kind = kind
         func.closure_name = name
         func.params_class = params
@@ -52,8 +105,13 @@ def register(kind: str, name: str, params: type | None = None) -> Callable[[Call
     return decorator
 
 
+def unregister(kind: str, name: str) -> None:
+    """Remove a registration (for tests that register a closure of their own)."""
+    _check_kind(kind).pop(name, None)
+
+
 def entry(kind: str, name: str) -> Entry:
-    """The registry entry (function and parameter class) of closure ``name`` of ``kind``."""
+    """The registry entry (function, parameter class, case block, capabilities) of ``name``."""
     table = _check_kind(kind)
     try:
         return table[name]

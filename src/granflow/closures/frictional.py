@@ -5,17 +5,28 @@ Kind ``"frictional"``: ``func(eps_s, theta, div_v, strain_sq, params) -> Frictio
 with ``strain_sq`` = S:S, the double contraction of the deviatoric strain rate
 (``granflow.closures.strain``), I_2D = S:S/2.
 
-The paper's 10^25 is in dyn/cm^2: 1e24 Pa in SI (DESIGN.md section 2).
+The paper's 10^25 is in dyn/cm^2: 1e24 Pa in SI (docs/physics.md#units).
+
+Every frictional closure returns what an implicit solver needs (``FrictionalResult``): the
+pressures with their eps derivatives and ``lambda_f``, the slope -dP_f/d(div v) at div v = 0
+that a solver puts into its momentum matrix as a frictional bulk viscosity. Each is
+registered with its case block (``SchaefferSpec``, ``SrivastavaSundaresanSpec``: the
+``[frictional]`` table of a case file, selected by ``model``) and its capabilities
+(``granflow.closures._registry``). Every frictional case block has ``eps_max``, the packing
+limit the wall closure and the case checks use.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from math import radians, sin, sqrt
-from typing import NamedTuple
+from typing import Literal, NamedTuple
 
 import numpy as np
+from pydantic import Field, model_validator
 
 from granflow.closures._registry import register
+from granflow.spec import Frozen, Particles
 
 #: Stiff packing law of eqs 17 and 19 above eps_max: P_c = PC_STIFF (eps - eps_max)^PC_EXPONENT.
 PC_STIFF = 1.0e24   # [Pa] = 1e25 dyn/cm^2
@@ -33,6 +44,7 @@ class FrictionalResult(NamedTuple):
     dp_f_deps: np.ndarray  #: d p_f / d eps_s at fixed strain rate and theta [Pa]
     mu_f: np.ndarray       #: frictional shear viscosity [Pa s] (after the cap, if any)
     capped: np.ndarray     #: bool, True where mu_f_max limited mu_f
+    lambda_f: np.ndarray   #: -d p_f / d(div v) at div v = 0: frictional bulk viscosity [Pa s]
 
 
 def _stiff_branch(eps, eps_max):
@@ -86,7 +98,28 @@ def sro_critical_pressure(eps_s, params: SchaefferParams):
     return _stiff_branch(np.asarray(eps_s, dtype=float), params.eps_max)
 
 
-@register("frictional", "schaeffer", SchaefferParams)
+class FrictionalSpecBase(Frozen):
+    """What every frictional case block has: the friction angle, the packing limit and the
+    optional viscosity cap."""
+
+    delta_deg: float = Field(28.5, gt=0.0, lt=90.0, description="internal friction angle [deg]")
+    eps_max: float = Field(gt=0.0, lt=1.0, description="packing limit [-]")
+    mu_f_max: float | None = Field(None, gt=0.0, description="optional cap on mu_f [Pa s]")
+
+
+class SchaefferSpec(FrictionalSpecBase):
+    """S-R-O (Schaeffer) frictional block, eqs 17-18."""
+
+    model: Literal["schaeffer"]
+    gdot0: float = Field(0.0, ge=0.0, description="regularisation strain rate [1/s]")
+
+    def to_params(self, particles: Particles) -> SchaefferParams:
+        return SchaefferParams(delta=math.radians(self.delta_deg), eps_max=self.eps_max,
+                               mu_f_max=self.mu_f_max, gdot0=self.gdot0)
+
+
+@register("frictional", "schaeffer", SchaefferParams, spec=SchaefferSpec, regularisation="gdot0",
+          theta_floor_above_packing=True, critical_pressure=sro_critical_pressure)
 def schaeffer(eps_s, theta, div_v, strain_sq, params: SchaefferParams = SchaefferParams()) -> FrictionalResult:
     """Schaeffer (1987) / Syamlal-Rogers-O'Brien (1993) frictional stress, eqs 17-18.
 
@@ -117,7 +150,8 @@ def schaeffer(eps_s, theta, div_v, strain_sq, params: SchaefferParams = Schaeffe
     i2d = 0.5 * np.broadcast_to(strain_sq, shape) + 0.25 * params.gdot0**2
     mu_f = p_c * sin(params.delta) / (2.0 * np.sqrt(np.maximum(i2d, I2D_FLOOR)))
     mu_f, capped = _apply_cap(mu_f, params.mu_f_max)
-    return FrictionalResult(p_c, dp_c, p_c.copy(), dp_c.copy(), mu_f, capped)
+    # P_f = P_c does not depend on div v: no frictional bulk viscosity
+    return FrictionalResult(p_c, dp_c, p_c.copy(), dp_c.copy(), mu_f, capped, np.zeros(shape))
 
 
 @dataclass(frozen=True)
@@ -209,7 +243,41 @@ def ss_critical_pressure(eps_s, params: SrivastavaSundaresanParams):
     return np.where(upper, pc_c + dpc_c * (eps - eps_c), pc), np.where(upper, dpc_c, dpc)
 
 
-@register("frictional", "srivastava_sundaresan", SrivastavaSundaresanParams)
+class SrivastavaSundaresanSpec(FrictionalSpecBase):
+    """S-S frictional block, eqs 19-21."""
+
+    model: Literal["srivastava_sundaresan"]
+    eps_min: float = Field(ge=0.0, lt=1.0, description="friction onset [-]")
+    Fr: float = Field(0.05, gt=0.0, description="coefficient of eq 19 [Pa]")
+    r: float = Field(2.0, gt=0.0)
+    s: float = Field(5.0, gt=0.0)
+    n_compaction: float = Field(1.03, gt=1.0)
+    pc_form: Literal["paper", "continuous"] = "paper"
+    pc_delta: float = Field(0.01, gt=0.0)
+
+    @model_validator(mode="after")
+    def _order(self):
+        if not self.eps_min < self.eps_max:
+            raise ValueError(f"eps_min = {self.eps_min!r}: must be below eps_max = {self.eps_max!r}")
+        if self.pc_form == "continuous" and not self.pc_delta < self.eps_max - self.eps_min:
+            raise ValueError(f"pc_delta = {self.pc_delta!r}: must be below eps_max - eps_min")
+        return self
+
+    def to_params(self, particles: Particles) -> SrivastavaSundaresanParams:
+        return SrivastavaSundaresanParams(
+            d_p=particles.d, delta=math.radians(self.delta_deg), eps_max=self.eps_max,
+            eps_min=self.eps_min, Fr=self.Fr, r=self.r, s=self.s, n_compaction=self.n_compaction,
+            pc_form=self.pc_form, pc_delta=self.pc_delta, mu_f_max=self.mu_f_max)
+
+
+def _ss_monotone_limit(params: SrivastavaSundaresanParams) -> float:
+    """Eq 19 as printed is singular at eps_max (P_c -> inf from below, ~0 just above), so its
+    monotone branch ends there; the continuous form rises without bound up to 1."""
+    return params.eps_max if params.pc_form == "paper" else 1.0
+
+
+@register("frictional", "srivastava_sundaresan", SrivastavaSundaresanParams, spec=SrivastavaSundaresanSpec,
+          critical_pressure=ss_critical_pressure, monotone_limit=_ss_monotone_limit)
 def srivastava_sundaresan(
     eps_s, theta, div_v, strain_sq, params: SrivastavaSundaresanParams = SrivastavaSundaresanParams()
 ) -> FrictionalResult:
@@ -262,10 +330,6 @@ def srivastava_sundaresan(
     p_f = p_c * ratio
     mu_f = sin_d / sqrt(2.0) * p_f / zeta * brace
     mu_f, capped = _apply_cap(mu_f, p.mu_f_max)
-    return FrictionalResult(p_c, dp_c, p_f, dp_c * ratio, mu_f, capped)
-
-
-# P_c alone, for solvers that need the plastic pressure without the viscosity (at div v = 0,
-# P_f = P_c in both models)
-schaeffer.critical_pressure = sro_critical_pressure
-srivastava_sundaresan.critical_pressure = ss_critical_pressure
+    # the slope of eq 20 at div v = 0 (n of the current sign of div v): P_f ~ P_c - lambda_f div v
+    lambda_f = p_c * (n - 1.0) / (n * np.sqrt(2.0) * np.sin(p.delta) * zeta)
+    return FrictionalResult(p_c, dp_c, p_f, dp_c * ratio, mu_f, capped, lambda_f)

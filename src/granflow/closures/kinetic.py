@@ -1,15 +1,18 @@
 """Granular kinetic theory of Lun et al. (1984) as printed in the paper (eqs 7, 9-14).
 
-Kind ``"kinetic"``: ``func(eps_s, theta, params) -> KineticResult``.
+Kind ``"kinetic"``: ``func(eps_s, theta, params) -> KineticResult``. ``KineticSpec`` is the
+``[kinetic]`` block of a case file (``model = "lun"``, the default).
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import Literal, NamedTuple
 
 import numpy as np
+from pydantic import Field, model_validator
 
-from granflow.closures._registry import entry, register
+from granflow.closures._registry import available, entry, register
+from granflow.spec import Frozen, Particles
 
 
 class KineticResult(NamedTuple):
@@ -64,7 +67,25 @@ def lun_pressure(eps_s, theta, params: LunParams = LunParams()):
     return dp_s_dtheta * theta, dp_s_deps, dp_s_dtheta, g0
 
 
-@register("kinetic", "lun", LunParams)
+class KineticSpec(Frozen):
+    """Kinetic-theory closure block of a case file."""
+
+    model: Literal["lun"] = "lun"
+    alpha: float = Field(1.6, ge=0.0, description="constant of eq 9 [-]")
+    radial: str = "carnahan_starling"
+
+    @model_validator(mode="after")
+    def _known_radial(self):
+        if self.radial not in available("radial"):
+            raise ValueError(f"radial = {self.radial!r}: allowed {', '.join(available('radial'))}")
+        return self
+
+    def to_params(self, particles: Particles) -> LunParams:
+        return LunParams(d_p=particles.d, rho_s=particles.rho_s, e=particles.e,
+                         alpha=self.alpha, radial=self.radial)
+
+
+@register("kinetic", "lun", LunParams, spec=KineticSpec, pressure=lun_pressure)
 def lun(eps_s, theta, params: LunParams = LunParams()) -> KineticResult:
     """Lun et al. (1984) pressure, viscosities, conductivity and dissipation (eqs 7, 9-14).
 

@@ -259,12 +259,12 @@ class BinModel:
         self.fr_params = case.frictional.to_params(p)
         self.frictional = closures.get("frictional", case.frictional.model)
         self.eps_max = case.frictional.eps_max
-        self.wall_params = case.wall.to_params(p, self.eps_max, case.kinetic.radial)
+        self.wall_params = case.wall.to_params(p, self.eps_max, case.kinetic.radial, slip_reg=case.numerics.slip_reg)
         self.wall = closures.get("wall", case.wall.model)
         self.no_slip = case.wall.no_slip
         self.num = case.numerics
         self.eta = self.kin_params.eta
-        self.srO = case.frictional.model == "schaeffer"
+        self.theta_floor_above_packing = closures.entry("frictional", case.frictional.model).theta_floor_above_packing
 
         ny, nx = grid.ny, grid.nx
         yc = grid.yc
@@ -360,26 +360,18 @@ class BinModel:
         mu = np.where(self.blocked, 0.0, kin.mu_s + mu_f)
         lam = self.eta * kin.mu_b - 2.0 / 3.0 * mu
         p = kin.p_s + fr.p_f
-        # S-S: P_f depends on div v (eq 20). Taken at the iterate alone, the outer iterations
-        # flip between dilation (P_f = 0) and compaction (P_f = P_c) at a free surface. As
-        # NUMERICS.md 2.2 suggests, the linearisation P_f ~ P_f* - lambda_f (div v - div v*)
-        # enters the momentum matrix as an implicit frictional bulk viscosity; the lagged
-        # part lambda_f div v* goes with the pressure, so at convergence both cancel and the
-        # stress is eq 20's exactly. lambda_f = P_c (n-1)/(n sqrt2 sin(delta) zeta) is the
-        # slope of eq 20 at div v = 0 (NUMERICS.md section 2).
-        lam_f = self._frictional_bulk(eps_c, theta, div, ss, np.asarray(fr.p_c))
+        # A P_f that depends on div v (S-S, eq 20), taken at the iterate alone, makes the outer
+        # iterations flip between dilation (P_f = 0) and compaction (P_f = P_c) at a free
+        # surface. The closure's slope lambda_f = -dP_f/d(div v) at div v = 0 turns the
+        # linearisation P_f ~ P_f* - lambda_f (div v - div v*) into an implicit frictional bulk
+        # viscosity in the momentum matrix; the lagged part lambda_f div v* goes with the
+        # pressure, so at convergence both cancel and the stress is the closure's exactly
+        # (docs/numerics.md#frictional-bulk-viscosity).
+        lam_f = np.asarray(fr.lambda_f)
         lam = np.where(self.blocked, 0.0, lam)
         return dict(kin=kin, p=p, p_mom=p + lam_f * div, p_f=np.asarray(fr.p_f), k_cp=k_cp, mu=mu, mc=self._corner_mu(mu),
                     lam=lam + lam_f, mu_s=kin.mu_s, mu_normal=2.0 * mu + lam + lam_f,
                     capped=np.asarray(fr.capped), dudx=dudx, dvdy=dvdy, div=div, ss=ss)
-
-    def _frictional_bulk(self, eps, theta, div, ss, p_c):
-        if self.srO:
-            return np.zeros_like(eps)
-        fp = self.fr_params
-        zeta = np.maximum(np.sqrt(ss + theta / fp.d_p**2), 1e-30)
-        n = np.where(div < 0.0, fp.n_compaction, fp.n_dilation)
-        return p_c * (n - 1.0) / (n * np.sqrt(2.0) * np.sin(fp.delta) * zeta)
 
     def _corner_mu(self, mu):
         return bin_kernels.corner_mu(np.ascontiguousarray(mu), self.num.corner_mean == "harmonic")
@@ -388,9 +380,7 @@ class BinModel:
         """Implicit coefficient of the wall traction, tau_w = coeff * u_slip (eq 15) [Pa s/m]."""
         if self.no_slip:
             return None
-        w = self.wall(eps, theta, slip, p_f, self.wall_params)
-        tan_w = np.tan(self.wall_params.delta_w)
-        return w.slip_coefficient + p_f * tan_w / np.maximum(np.abs(slip), self.num.slip_reg)
+        return self.wall(eps, theta, slip, p_f, self.wall_params).implicit_coefficient
 
     # ----------------------------------------------------------------- momentum
     def _solve_u(self, pr, eps, theta, u, v, u_old, dt):
@@ -590,7 +580,7 @@ class BinModel:
         if not self.no_slip:
             self._theta_walls(a_p, b, eps, th_star, u, v, dense)
         bin_kernels.hold_cells(a_p, a_w, a_e, a_s, a_n, b, ~dense, num.theta_initial)
-        if self.srO:   # MFIX holds Theta at the floor above packing (DESIGN.md section 2)
+        if self.theta_floor_above_packing:   # e.g. MFIX's Schaeffer law (docs/physics.md#schaeffer-s-r-o)
             bin_kernels.hold_cells(a_p, a_w, a_e, a_s, a_n, b, eps > self.eps_max, num.theta_floor)
         theta = _solve_5pt(a_p, a_w, a_e, a_s, a_n, b, x0=self.theta, rtol=INNER_RTOL)  # start: the iterate
         return np.maximum(theta, num.theta_floor)
@@ -933,7 +923,7 @@ def run_case(case, options):
         # measured (benchmarks/RESULTS.md, the full-preset runs of 2026-12-16 09:10-09:50 UTC, each
         # beside another run on 2 cores): wall s per simulated s per cell on the shipped grid (10000
         # cells, 2.5 mm rows over the orifice), whole 2 s runs; a uniform 5 mm grid costs 0.7-0.9 times that
-        lo, hi = (0.0157, 0.0172) if model.srO else (0.0070, 0.0087)
+        lo, hi = (0.0157, 0.0172) if model.theta_floor_above_packing else (0.0070, 0.0087)
         cost = gr.nx * gr.ny * case.output.t_end / 60.0
         print(f"bin {case.name}: {gr.nx} x {gr.ny} = {gr.nx * gr.ny} cells, t_end = {case.output.t_end} s, "
               f"dt {case.numerics.dt_initial:.0e}..{case.numerics.dt_max:.0e} s (adaptive); "

@@ -40,7 +40,7 @@ import scipy.sparse.linalg as spla
 import xarray as xr
 
 from granflow.api import register_runner
-from granflow.closures import get
+from granflow.closures import entry, get
 from granflow.continuum.eos import NormalStress
 
 #: MFIX's lower bound on Theta (adjust_theta.f: smallTheta = 1e-12 m^2/s^2 in SI, applied
@@ -67,6 +67,8 @@ class CouetteProblem:
     frictional: str
     frictional_params: object
     wall_params: object
+    kinetic_model: str
+    wall_model: str
     source_u: np.ndarray | None = None
     source_theta: np.ndarray | None = None
 
@@ -79,10 +81,13 @@ class CouetteProblem:
         self.vol = np.full(n + 1, self.dy)
         self.vol[[0, -1]] = 0.5 * self.dy
         self.rho_s = self.kinetic_params.rho_s
-        self.eos = NormalStress(self.kinetic_params, self.frictional, self.frictional_params)
-        self.kin = get("kinetic", "lun")
+        self.eos = NormalStress(self.kinetic_model, self.kinetic_params, self.frictional, self.frictional_params)
+        self.kin = get("kinetic", self.kinetic_model)
         self.fr = get("frictional", self.frictional)
-        self.wall = get("wall", "johnson_jackson")
+        self.wall = get("wall", self.wall_model)
+        #: the frictional closure's strain-rate regularisation field, continued down by the
+        #: solvers (None: the closure needs none)
+        self.regularisation = entry("frictional", self.frictional).regularisation
         self.eps_max = self.frictional_params.eps_max
 
     @property
@@ -361,8 +366,13 @@ def newton(problem: CouetteProblem, x0: np.ndarray, rtol: float, max_iter: int, 
     return x, ev, res < rtol
 
 
-def _regularised(problem: CouetteProblem, gdot0: float) -> CouetteProblem:
-    return problem.with_(frictional_params=replace(problem.frictional_params, gdot0=gdot0))
+def _regularised(problem: CouetteProblem, rate: float) -> CouetteProblem:
+    """``problem`` with the frictional closure's regularisation set to ``rate`` [1/s]."""
+    return problem.with_(frictional_params=replace(problem.frictional_params, **{problem.regularisation: rate}))
+
+
+def _target_regularisation(problem: CouetteProblem):
+    return None if problem.regularisation is None else getattr(problem.frictional_params, problem.regularisation)
 
 
 def solve_newton(problem: CouetteProblem, rtol: float = 1e-10, max_iter: int = 2000) -> tuple[np.ndarray, Evaluation, SolveStats]:
@@ -375,8 +385,8 @@ def solve_newton(problem: CouetteProblem, rtol: float = 1e-10, max_iter: int = 2
     t0 = _time.perf_counter()
     stats = SolveStats("newton")
     target_eps = problem.eps_mean
-    sro = problem.frictional == "schaeffer"
-    target_g0 = problem.frictional_params.gdot0 if sro else None
+    sro = problem.regularisation is not None   # a closure whose viscosity needs its regularisation continued
+    target_g0 = _target_regularisation(problem)
 
     def stage_problem(eps_mean, g0):
         pb = problem.with_(eps_mean=eps_mean)
@@ -449,11 +459,11 @@ def solve_march(problem: CouetteProblem, rtol: float = 1e-10, max_steps: int = 2
 
     t0 = _time.perf_counter()
     stats = SolveStats("march")
-    sro = problem.frictional == "schaeffer"
+    sro = problem.regularisation is not None
     stages = [problem]
     if sro:
         g = 100.0
-        target = problem.frictional_params.gdot0
+        target = _target_regularisation(problem)
         stages = []
         while g > target:
             stages.append(_regularised(problem, g))
@@ -486,7 +496,8 @@ def problem_from_case(case) -> CouetteProblem:
     fp = case.frictional.to_params(case.particles)
     wp = case.wall.to_params(case.particles, case.frictional.eps_max, case.kinetic.radial)
     g = case.geometry
-    return CouetteProblem(case.numerics.n_cells, g.h, g.u_w, g.eps_mean, kp, case.frictional.model, fp, wp)
+    return CouetteProblem(case.numerics.n_cells, g.h, g.u_w, g.eps_mean, kp, case.frictional.model, fp, wp,
+                          case.kinetic.model, case.wall.model)
 
 
 def solve(problem: CouetteProblem, route: str = "newton", rtol: float = 1e-10, max_steps: int = 2000, **kw):

@@ -22,7 +22,7 @@ import math
 import numpy as np
 from scipy.integrate import solve_bvp
 
-from granflow.closures import get
+from granflow.closures import entry, get
 
 
 class CouetteODE:
@@ -31,12 +31,10 @@ class CouetteODE:
 
     def __init__(self, problem):
         self.pb = problem
-        self.kin = get("kinetic", "lun")
+        self.kin = get("kinetic", problem.kinetic_model)
         self.fr = get("frictional", problem.frictional)
-        self.wall = get("wall", "johnson_jackson")
-        fp = problem.frictional_params
-        singular = problem.frictional == "srivastava_sundaresan" and fp.pc_form == "paper"
-        self.eps_top = fp.eps_max if singular else 1.0
+        self.wall = get("wall", problem.wall_model)
+        self.eps_top = entry("frictional", problem.frictional).monotone_limit(problem.frictional_params)
 
     def eps_of(self, p, theta):
         """eps with p_s + p_f = p, by bisection on (0, eps_top) (P_tot rises with eps)."""

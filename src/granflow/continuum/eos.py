@@ -7,8 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from granflow.closures import get
-from granflow.closures.kinetic import lun_pressure
+from granflow.closures import entry
 
 
 class NormalStress:
@@ -16,26 +15,24 @@ class NormalStress:
 
     Parameters
     ----------
-    kinetic_params : LunParams
+    kinetic : name of the registered kinetic closure
+    kinetic_params : its parameter dataclass
     frictional : name of the registered frictional closure
     frictional_params : its parameter dataclass
     """
 
-    def __init__(self, kinetic_params, frictional: str, frictional_params):
-        self.kin = get("kinetic", "lun")
+    def __init__(self, kinetic: str, kinetic_params, frictional: str, frictional_params):
+        self.kin = entry("kinetic", kinetic)
         self.kp = kinetic_params
-        self.fr = get("frictional", frictional)
+        self.fr = entry("frictional", frictional)
         self.fp = frictional_params
-        self.pc = self.fr.critical_pressure
-        # eq 19 as printed is singular at eps_max (P_c -> inf from below, ~0 just above), so
-        # its monotone branch ends there; every other law here rises without bound up to 1
-        singular = frictional == "srivastava_sundaresan" and getattr(frictional_params, "pc_form", "") == "paper"
-        self.eps_hi = frictional_params.eps_max if singular else 1.0
+        # the bracket of the inversion: where the closure says P(eps) at rest stops rising
+        self.eps_hi = self.fr.monotone_limit(frictional_params)
 
     def total(self, eps, theta):
         """(P_tot, dP_tot/deps, dP_tot/dtheta) at div v = 0, where P_f = P_c (eq 20)."""
-        p_s, dp_s_deps, dp_s_dtheta, _ = lun_pressure(eps, theta, self.kp)
-        p_c, dp_c = self.pc(eps, self.fp)
+        p_s, dp_s_deps, dp_s_dtheta, _ = self.kin.kinetic_pressure(eps, theta, self.kp)
+        p_c, dp_c = self.fr.pressure_at_rest(eps, self.fp)
         return p_s + p_c, dp_s_deps + dp_c, dp_s_dtheta
 
     def invert(self, p, theta, guess=None, ftol=1e-14, max_iter=200):

@@ -12,111 +12,52 @@ from __future__ import annotations
 
 import importlib
 import json
-import math
 import tomllib
 from pathlib import Path
-from typing import Annotated, Any, Literal, Union
+from typing import Annotated, Any
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import BeforeValidator, SerializeAsAny, ValidationError
 
-from granflow.closures._registry import available
-from granflow.closures.frictional import SchaefferParams, SrivastavaSundaresanParams
-from granflow.closures.kinetic import LunParams
-from granflow.closures.walls import JohnsonJacksonParams
+import granflow.closures  # noqa: F401  (registers the closures and their case blocks)
+from granflow.closures._registry import available, entry
 from granflow.errors import InputError
+from granflow.spec import Frozen, Particles  # noqa: F401  (re-exported: the case blocks' base)
 
 
-class Frozen(BaseModel):
-    """Base of every case block: immutable, unknown keys refused."""
+def _closure_block(kind: str, default: str | None):
+    """Validator of a closure block: the ``model`` tag picks the case block registered beside
+    the closure (``granflow.closures.register(..., spec=...)``), which validates the rest."""
 
-    model_config = ConfigDict(frozen=True, extra="forbid")
+    def validate(value):
+        if isinstance(value, Frozen):
+            return value
+        if not isinstance(value, dict):
+            raise ValueError(f"expected a table with model = one of {', '.join(available(kind))}")
+        name = value.get("model", default)
+        if name is None:
+            raise ValueError(f"model: required key is missing; allowed: {', '.join(available(kind))}")
+        if name not in available(kind):
+            raise ValueError(f"model = {name!r}: unknown {kind} closure; allowed: {', '.join(available(kind))}")
+        spec = entry(kind, name).spec
+        if spec is None:
+            raise ValueError(f"model = {name!r}: this {kind} closure has no case block")
+        return spec.model_validate(value)
 
-
-class Particles(Frozen):
-    """The particles: diameter d [m], material density rho_s [kg/m^3], restitution e [-]."""
-
-    d: float = Field(gt=0.0, description="particle diameter [m]")
-    rho_s: float = Field(gt=0.0, description="particle material density [kg/m^3]")
-    e: float = Field(gt=0.0, le=1.0, description="particle-particle restitution coefficient [-]")
-
-
-class KineticSpec(Frozen):
-    """Kinetic-theory closure block."""
-
-    model: Literal["lun"] = "lun"
-    alpha: float = Field(1.6, ge=0.0, description="constant of eq 9 [-]")
-    radial: str = "carnahan_starling"
-
-    @model_validator(mode="after")
-    def _known_radial(self):
-        if self.radial not in available("radial"):
-            raise ValueError(f"radial = {self.radial!r}: allowed {', '.join(available('radial'))}")
-        return self
-
-    def to_params(self, particles: Particles) -> LunParams:
-        return LunParams(d_p=particles.d, rho_s=particles.rho_s, e=particles.e,
-                         alpha=self.alpha, radial=self.radial)
+    return Annotated[SerializeAsAny[Frozen], BeforeValidator(validate)]
 
 
-class _FrictionBase(Frozen):
-    delta_deg: float = Field(28.5, gt=0.0, lt=90.0, description="internal friction angle [deg]")
-    eps_max: float = Field(gt=0.0, lt=1.0, description="packing limit [-]")
-    mu_f_max: float | None = Field(None, gt=0.0, description="optional cap on mu_f [Pa s]")
+def default_block():
+    """A closure block's default: an empty table, validated (so the kind's default model)."""
+    from pydantic import Field
+
+    return Field(default_factory=dict, validate_default=True)
 
 
-class SchaefferSpec(_FrictionBase):
-    """S-R-O (Schaeffer) frictional block, eqs 17-18."""
-
-    model: Literal["schaeffer"]
-    gdot0: float = Field(0.0, ge=0.0, description="regularisation strain rate [1/s]")
-
-    def to_params(self, particles: Particles) -> SchaefferParams:
-        return SchaefferParams(delta=math.radians(self.delta_deg), eps_max=self.eps_max,
-                               mu_f_max=self.mu_f_max, gdot0=self.gdot0)
-
-
-class SrivastavaSundaresanSpec(_FrictionBase):
-    """S-S frictional block, eqs 19-21."""
-
-    model: Literal["srivastava_sundaresan"]
-    eps_min: float = Field(ge=0.0, lt=1.0, description="friction onset [-]")
-    Fr: float = Field(0.05, gt=0.0, description="coefficient of eq 19 [Pa]")
-    r: float = Field(2.0, gt=0.0)
-    s: float = Field(5.0, gt=0.0)
-    n_compaction: float = Field(1.03, gt=1.0)
-    pc_form: Literal["paper", "continuous"] = "paper"
-    pc_delta: float = Field(0.01, gt=0.0)
-
-    @model_validator(mode="after")
-    def _order(self):
-        if not self.eps_min < self.eps_max:
-            raise ValueError(f"eps_min = {self.eps_min!r}: must be below eps_max = {self.eps_max!r}")
-        if self.pc_form == "continuous" and not self.pc_delta < self.eps_max - self.eps_min:
-            raise ValueError(f"pc_delta = {self.pc_delta!r}: must be below eps_max - eps_min")
-        return self
-
-    def to_params(self, particles: Particles) -> SrivastavaSundaresanParams:
-        return SrivastavaSundaresanParams(
-            d_p=particles.d, delta=math.radians(self.delta_deg), eps_max=self.eps_max,
-            eps_min=self.eps_min, Fr=self.Fr, r=self.r, s=self.s, n_compaction=self.n_compaction,
-            pc_form=self.pc_form, pc_delta=self.pc_delta, mu_f_max=self.mu_f_max)
-
-
-FrictionalSpec = Annotated[Union[SchaefferSpec, SrivastavaSundaresanSpec], Field(discriminator="model")]
-
-
-class WallSpec(Frozen):
-    """Johnson-Jackson wall block (eqs 15-16); ``no_slip`` replaces it by u = 0 at the wall."""
-
-    model: Literal["johnson_jackson"] = "johnson_jackson"
-    phi: float = Field(ge=0.0, le=1.0, description="specularity coefficient [-]")
-    e_w: float = Field(gt=0.0, le=1.0, description="particle-wall restitution [-]")
-    delta_w_deg: float = Field(ge=0.0, lt=90.0, description="wall friction angle [deg]")
-    no_slip: bool = False
-
-    def to_params(self, particles: Particles, eps_max: float, radial: str) -> JohnsonJacksonParams:
-        return JohnsonJacksonParams(phi=self.phi, e_w=self.e_w, delta_w=math.radians(self.delta_w_deg),
-                                    eps_max=eps_max, rho_s=particles.rho_s, radial=radial)
+#: the ``[kinetic]``, ``[frictional]`` and ``[wall]`` blocks of every continuum case: any
+#: registered closure of the kind, validated by its own case block
+KineticSpec = _closure_block("kinetic", "lun")
+FrictionalSpec = _closure_block("frictional", None)
+WallSpec = _closure_block("wall", "johnson_jackson")
 
 
 # --------------------------------------------------------------------------- case kinds

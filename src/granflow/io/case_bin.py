@@ -6,7 +6,7 @@ from typing import Literal
 
 from pydantic import Field, model_validator
 
-from granflow.io.case import FrictionalSpec, Frozen, KineticSpec, Particles, WallSpec, register_case_kind
+from granflow.io.case import FrictionalSpec, Frozen, KineticSpec, Particles, WallSpec, default_block, register_case_kind
 
 
 class BinGeometry(Frozen):
@@ -96,7 +96,7 @@ class BinCase(Frozen):
     kind: Literal["bin"]
     name: str = "bin"
     particles: Particles
-    kinetic: KineticSpec = KineticSpec()
+    kinetic: KineticSpec = default_block()
     frictional: FrictionalSpec
     wall: WallSpec
     geometry: BinGeometry = BinGeometry()

@@ -5,7 +5,9 @@ from typing import Literal
 
 from pydantic import Field, model_validator
 
-from granflow.io.case import FrictionalSpec, Frozen, KineticSpec, Particles, WallSpec, register_case_kind
+from granflow.closures import entry
+
+from granflow.io.case import FrictionalSpec, Frozen, KineticSpec, Particles, WallSpec, default_block, register_case_kind
 
 
 class CouetteGeometry(Frozen):
@@ -33,7 +35,7 @@ class CouetteCase(Frozen):
     kind: Literal["couette"]
     name: str = "couette"
     particles: Particles
-    kinetic: KineticSpec = KineticSpec()
+    kinetic: KineticSpec = default_block()
     frictional: FrictionalSpec
     wall: WallSpec
     geometry: CouetteGeometry
@@ -45,10 +47,11 @@ class CouetteCase(Frozen):
         if not self.geometry.eps_mean < eps_max:
             raise ValueError(
                 f"geometry.eps_mean = {self.geometry.eps_mean!r}: must be below frictional.eps_max = {eps_max!r}")
-        if self.frictional.model == "schaeffer" and not self.frictional.gdot0 > 0.0:
+        reg = entry("frictional", self.frictional.model).regularisation
+        if reg is not None and not getattr(self.frictional, reg) > 0.0:
             raise ValueError(
-                f"frictional.gdot0 = {self.frictional.gdot0!r}: the S-R-O Couette core is a plug where "
-                "mu_f = P_c sin(delta)/|du/dy| has no finite steady solution; give a regularisation > 0 "
+                f"frictional.{reg} = {getattr(self.frictional, reg)!r}: with this closure the Couette core is a "
+                "plug whose viscosity has no finite steady value; give a regularisation > 0 "
                 "(e.g. 1e-3 1/s, far below the shear rates of the flow)")
         if self.wall.no_slip:
             raise ValueError("wall.no_slip = true: the Couette cell needs Johnson-Jackson walls (no_slip = false)")
