@@ -41,7 +41,7 @@ def add_dem_commands(subparsers) -> None:
 def _cmd_export(args) -> int:
     from granflow.dem.cases import shear_cell
     from granflow.dem.lammps import data_file, input_script
-    from granflow.dem.run import _make_model
+    from granflow.runs.couette_dem import _make_model
     from granflow.io.atomic import write_text
     from granflow.io.case import load_case
 
@@ -72,7 +72,7 @@ def _cmd_import(args) -> int:
     from granflow.dem.cases import MASS_CONVENTION
     from granflow.dem.lammps import parse_dump
     from granflow.dem.measure import ProfileAccumulator
-    from granflow.dem.run import profiles_dataset
+    from granflow.runs.couette_dem import profiles_dataset
     from granflow.io.netcdf import git_commit, write_dataset
 
     snaps = []

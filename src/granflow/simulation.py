@@ -16,6 +16,11 @@ Example::
     sim = Simulation(model, stop_iteration=500, stop_when=lambda m: m.residual < 1e-10)
     sim.add_callback(IterationInterval(10), lambda sim: print(sim.model.residual))
     sim.run()
+
+Output writers (``granflow.runs.writers``: objects with ``due(model)``, ``write(model)``,
+``state()``, ``load_state(state)``, ``flush()``) are passed as ``writers``: the loop asks each
+after every step, and a checkpoint holds the model state plus each writer's own small state
+(its record count), never the output history.
 """
 from __future__ import annotations
 
@@ -91,6 +96,7 @@ class Simulation:
     meta : JSON-able data stored in every checkpoint (e.g. the case hash)
     progress : show a rich progress bar (total from stop_time or stop_iteration)
     guard_schedule : how often to run ``model.check()`` (default: every iteration)
+    writers : output writers asked after every step (see the module docstring)
     """
 
     model: Any
@@ -105,6 +111,7 @@ class Simulation:
     description: str = "running"
     guard_schedule: Any = None
     callbacks: list = field(default_factory=list)
+    writers: list = field(default_factory=list)
     stop_reason: str = ""
     wall_time: float = 0.0
 
@@ -134,7 +141,9 @@ class Simulation:
         from granflow.io.checkpoint import save_checkpoint
 
         if state is None:
-            state = self.model.state()
+            state = dict(self.model.state())
+            for w in self.writers:
+                state.update(w.state())
             when = {"time": float(self.model.time), "iteration": int(self.model.iteration)}
         else:  # an earlier state (the last good one): say when it was, not when it was saved
             when = {k: (float(state[k]) if k == "time" else int(state[k])) for k in ("time", "iteration") if k in state}
@@ -156,6 +165,8 @@ class Simulation:
             if meta.get(key) != value:
                 raise InputError(f"checkpoint {str(path)!r}: {key} = {meta.get(key)!r} does not match this run's {value!r}")
         self.model.load_state(state)
+        for w in self.writers:
+            w.load_state(state)
         return True
 
     # -- the loop
@@ -192,6 +203,9 @@ class Simulation:
                 self.model.step()
                 if self.guard_schedule.due(self):
                     self._guard()
+                for w in self.writers:
+                    if w.due(self.model):
+                        w.write(self.model)
                 for schedule, func in self.callbacks:
                     if schedule.due(self):
                         func(self)
@@ -200,6 +214,8 @@ class Simulation:
                 if bar:
                     bar.update()
         finally:
+            for w in self.writers:
+                w.flush()
             if bar:
                 bar.close()
             self.wall_time += _time.perf_counter() - t0

@@ -1,11 +1,16 @@
-"""The bin runner: a resumed run matches an uninterrupted one bit for bit, and the runner's
+"""The bin run: a resumed run matches an uninterrupted one bit for bit, its checkpoint holds
+the model state and the writers' record counts (not the output history), and the run's
 Dataset carries W(t), snapshots and the run figures (issue 5)."""
+import shutil
+
 import numpy as np
 
 from granflow.api import run
 from granflow.continuum.bin2d import BinModel
 from granflow.io.case import load_case
-from granflow.simulation import Simulation
+from granflow.io.checkpoint import load_checkpoint
+from granflow.runs.bin import writers
+from granflow.simulation import CHECKPOINT_NAME, Simulation
 
 TINY = ["numerics.dx=0.01", "numerics.dy=0.02", "numerics.dy_fine=0.02", "geometry.orifice=0.02", "geometry.height=0.2",
         "geometry.fill_height=0.14", "geometry.extension=0.04", "output.t_end=0.06",
@@ -13,21 +18,52 @@ TINY = ["numerics.dx=0.01", "numerics.dy=0.02", "numerics.dy_fine=0.02", "geomet
         "output.plateau_min=0.02"]
 
 
+def _sim(case, stop_time, folder=None, meta=None):
+    model = BinModel(case)
+    ws = writers(case, folder)
+    return model, ws, Simulation(model, stop_time=stop_time, checkpoint_dir=folder, meta=meta or {}, writers=ws)
+
+
 def test_bin_resume_is_bit_for_bit(tmp_path):
+    """Run to 0.03 s, then on to 0.045 s (records written past the first checkpoint), put the
+    0.03 s checkpoint back, as after a kill, and resume to 0.06 s: the fields and every record
+    equal an uninterrupted run's."""
     case = load_case("cases/bin_ss.toml", TINY)
     meta = {"case": "tiny"}
-    a = BinModel(case)
-    Simulation(a, stop_time=0.03, checkpoint_dir=tmp_path, meta=meta).run()
-    b = BinModel(case)
-    sim = Simulation(b, stop_time=0.06, checkpoint_dir=tmp_path, meta=meta)
+    a, _, sim_a = _sim(case, 0.03, tmp_path, meta)
+    sim_a.run()
+    shutil.copy(tmp_path / CHECKPOINT_NAME, tmp_path / "early.npz")
+    _, _, sim_on = _sim(case, 0.045, tmp_path, meta)
+    assert sim_on.resume()
+    sim_on.run()
+    shutil.copy(tmp_path / "early.npz", tmp_path / CHECKPOINT_NAME)
+    b, wb, sim = _sim(case, 0.06, tmp_path, meta)
     assert sim.resume()
     assert b.time == a.time and b.iteration == a.iteration
+    assert wb[0].array()[-1, 0] <= b.time          # the records of the abandoned 0.03-0.045 s are cut off
     sim.run()
-    c = BinModel(case)
-    Simulation(c, stop_time=0.06).run()
-    for name in ("eps", "theta", "u", "v", "series", "snap_eps"):
+    c, wc, sim_c = _sim(case, 0.06)
+    sim_c.run()
+    for name in ("eps", "theta", "u", "v"):
         assert np.array_equal(getattr(b, name), getattr(c, name)), name
+    for w_b, w_c in zip(wb, wc):
+        assert np.array_equal(w_b.array(), w_c.array()), w_b.name
     assert b.mass_orifice == c.mass_orifice and b.time == c.time
+
+
+def test_bin_checkpoint_holds_state_not_history(tmp_path):
+    """The checkpoint's size does not grow with the run: the same keys and array sizes after
+    0.02 s and after 0.06 s, while the snapshot writer's record count grows."""
+    case = load_case("cases/bin_ss.toml", TINY)
+    sizes = []
+    for t_end in (0.02, 0.06):
+        folder = tmp_path / f"t{t_end}"
+        _, ws, sim = _sim(case, t_end, folder)
+        sim.run()
+        state, _ = load_checkpoint(folder / CHECKPOINT_NAME)
+        sizes.append({k: np.asarray(v).size for k, v in state.items() if not k.endswith("_count")})
+        assert int(state["writer_snapshots_count"]) == len(ws[1].rows)
+    assert sizes[0] == sizes[1]
 
 
 def test_bin_runner_dataset(tmp_path):
@@ -40,7 +76,7 @@ def test_bin_runner_dataset(tmp_path):
     assert ds.attrs["eps_reached"] > 0.65          # S-R-O compacts above eps_max
     for key in ("plateau_found", "W_plateau", "cap_time", "cap_cell_seconds", "orifice_width", "case"):
         assert key in ds.attrs
-    from granflow.continuum.bin2d import figure
+    from granflow.runs.bin import figure
 
     path = figure(ds, tmp_path / "w.png")
     assert path.exists() and path.stat().st_size > 1000

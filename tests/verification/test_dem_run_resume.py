@@ -4,7 +4,7 @@ import numpy as np
 
 import granflow
 from granflow.api import case_hash
-from granflow.dem.run import _make_model
+from granflow.runs.couette_dem import _make_model
 from granflow.simulation import IterationInterval, Simulation
 
 SMALL = ['run.preset="quick"', "geometry.h_over_d=10", "geometry.L_over_d=10", "geometry.nu=0.65",

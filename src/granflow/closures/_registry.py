@@ -20,7 +20,7 @@ Capabilities (all optional; the defaults describe a closure that needs nothing s
     steady state refuses a value of zero.
 ``theta_floor_above_packing``
     Above the packing limit ``eps_max`` the solver holds Theta at its floor (MFIX's treatment
-    of the Schaeffer law, docs/physics.md#schaeffer-s-r-o).
+    of the Schaeffer law, docs/physics.md#schaeffer-sro).
 ``critical_pressure``
     ``f(eps_s, params) -> (p_c, dp_c_deps)``: the frictional pressure at rest (div v = 0), a
     cheaper path for solvers that invert P(eps) many times. Default: the closure itself at

@@ -79,7 +79,7 @@ class SchaefferParams:
     eps_max : packing limit where friction starts [-]
     mu_f_max : optional cap on mu_f [Pa s]; None (default) means uncapped, as in the paper
     gdot0 : regularisation strain rate [1/s]: mu_f uses sqrt(I_2D + gdot0^2/4); 0 (default)
-        is the paper's law. A solver may continue gdot0 down to 0 (NUMERICS.md section 4).
+        is the paper's law. A solver may continue gdot0 down to 0 (docs/numerics.md#couette-solver).
     """
 
     delta: float = radians(28.5)

@@ -55,7 +55,7 @@ def henderson(eps_s, params: RadialParams | None = None) -> RadialResult:
     -----
     g0 = (1 - 7 nu/16) / (1 - nu)^2 and dg0/dnu = (25/16 - 7 nu/16) / (1 - nu)^3
     (quotient rule: [-(7/16)(1-nu) + 2(1 - 7 nu/16)] / (1-nu)^3). At nu = 0.75 it is a
-    quarter of Carnahan-Starling's value (DESIGN.md section 2).
+    quarter of Carnahan-Starling's value (docs/physics.md#2d-vs-3d).
 
     References
     ----------

@@ -22,7 +22,7 @@ UNITS = {"g0": "-", "p_s": "Pa", "mu_s": "Pa s", "mu_b": "Pa s", "kappa_s": "kg/
 
 
 class ClosureState(BaseModel):
-    """One state and the coefficients; defaults are the bin case of DESIGN.md section 3."""
+    """One state and the coefficients; defaults are the bin case of docs/physics.md#bin-case."""
 
     model_config = ConfigDict(frozen=True, extra="forbid")
 

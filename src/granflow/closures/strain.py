@@ -1,4 +1,4 @@
-"""Strain-rate invariants of a velocity gradient (DESIGN.md section 2, paper eq 6).
+"""Strain-rate invariants of a velocity gradient (docs/physics.md#strain-invariants, paper eq 6).
 
 D = (grad v + grad v^T)/2, S = D - (tr D / 3) I (eq 6), S:S = D:D - (tr D)^2/3,
 I_2D = S:S / 2. The deviator is taken with 1/3 in 2D as well, as the paper (and MFIX) do.

@@ -6,14 +6,14 @@ Sign convention. ``u_slip`` is the solids velocity at the wall minus the wall's 
 (tangential component). The wall pulls the bed against its slip with the traction magnitude
 ``shear_stress`` (``tau_w``), and feeds the bed with the granular-energy flux
 ``energy_flux``. With n the unit normal from the bed into the wall (the bed's outward normal)
-the boundary conditions read, as DESIGN.md section 2 writes them,
+the boundary conditions read
 
     (mu_s + mu_f) du/dn + tau_w = 0,        kappa_s dTheta/dn = energy_flux ... (*)
 
 so at a bottom wall (n = -y): (mu_s + mu_f) du/dy = tau_w and -kappa_s dTheta/dy = energy_flux.
-(*) DESIGN.md states n as "pointing into the bed"; with that reading the wall traction would
-drive the slip and net wall heating would cool the bed, so we take the physical reading:
-traction opposes slip and production heats the bed (NUMERICS.md section 4 says the same).
+(*) Read with n "pointing into the bed", as the condition is sometimes written, the wall
+traction would drive the slip and net wall heating would cool the bed; we take the physical
+reading: traction opposes slip and production heats the bed (docs/physics.md#johnson-jackson).
 """
 from __future__ import annotations
 

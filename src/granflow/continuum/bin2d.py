@@ -2,10 +2,10 @@
 
 Finite volumes with scalars (eps_s, Theta, pressures, viscosities) at cell centres and
 velocities on faces. Each time step is implicit Euler, solved by SIMPLE-type outer iterations
-as MFIX does for solids in vacuum (NUMERICS.md section 1):
+as MFIX does for solids in vacuum (docs/numerics.md#outer-iteration):
 
 1. closures at cell centres from the current iterate (div v and S:S of the *current*
-   velocities, so eq 20 is implicit in div v once the iterations converge, NUMERICS.md 2.2);
+   velocities, so eq 20 is implicit in div v once the iterations converge, docs/numerics.md#failure-modes);
 2. solids momentum (both components, gravity) with implicit viscous and convective terms,
    the pressure P_s + P_f and the cross-derivative viscous terms from the iterate;
 3. a solids-fraction correction eps' with P' = K_cp eps', K_cp = dP_f/d eps (MFIX's SOLVE_EPP):
@@ -27,7 +27,7 @@ a plain pass, so mixing changes how fast the iterations converge, not what they 
 Every linear system is a 5-point one, assembled by ``continuum/bin_kernels.py`` (numba) and
 solved by ``continuum/stencil.py``.
 
-Geometry (DESIGN.md section 3): the bin 0 <= x <= width, 0 <= y <= height, side walls and a
+Geometry (docs/physics.md#bin-case): the bin 0 <= x <= width, 0 <= y <= height, side walls and a
 bottom plate at y = 0 with Johnson-Jackson conditions (eq 15, or no-slip), a centred orifice,
 an open top, and a free-fall chamber of depth ``extension`` below the plate whose bottom is an
 outflow boundary (zero normal stress, no re-entry). The empty region is the dilute limit: faces
@@ -42,14 +42,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from granflow import closures
-from granflow.api import register_runner
 from granflow.continuum import bin_kernels
 from granflow.continuum.anderson import Anderson
 from granflow.continuum.stencil import INNER_RTOL
 from granflow.continuum.stencil import solve as _solve_5pt
-
-#: columns of the recorded time series
-SERIES = ("time", "mass_orifice", "mass_bin", "mass_all", "mass_bottom", "mass_top", "eps_max", "n_capped", "dt")
 
 
 # --------------------------------------------------------------------------- grid
@@ -291,14 +287,7 @@ class BinModel:
         self._wall0 = _time.perf_counter()
         self.w_now = 0.0              # orifice mass flux of the last step [kg/(s m)]
         self.v_scale = float(np.sqrt(max(self.g, 1e-3) * grid.hy.min()))
-        out = case.output
-        self.series_interval, self.snapshot_interval = out.series_interval, out.snapshot_interval
-        self.series = np.zeros((0, len(SERIES)))
-        self.snap_t = np.zeros(0)
-        self.snap_eps = np.zeros((0, ny, nx))
-        self.snap_u = np.zeros((0, ny, nx))
-        self.snap_v = np.zeros((0, ny, nx))
-        self.snap_theta = np.zeros((0, ny, nx))
+        self.last_dt = 0.0            # the last accepted time step [s]
         self.mass_initial = self.mass("bin")
         self._masks()
 
@@ -342,7 +331,7 @@ class BinModel:
             gxy[:, 0], gxy[:, -1] = gxy[:, 1], gxy[:, -2]
         gxy_c = 0.25 * (gxy[:-1, :-1] + gxy[1:, :-1] + gxy[:-1, 1:] + gxy[1:, 1:])
         div = dudx + dvdy
-        # S:S = D:D - (tr D)^2/3 with D_xy = gxy/2 (DESIGN.md section 2, 1/3 also in 2D)
+        # S:S = D:D - (tr D)^2/3 with D_xy = gxy/2 (docs/physics.md#strain-invariants, 1/3 also in 2D)
         ss = np.maximum(dudx**2 + dvdy**2 + 0.5 * gxy_c**2 - div**2 / 3.0, 0.0)
         return dudx, dvdy, div, ss
 
@@ -352,7 +341,7 @@ class BinModel:
         kin = self.kinetic(eps_c, theta, self.kin_params)
         fr = self.frictional(eps_c, theta, div, ss, self.fr_params)
         k_cp = np.asarray(fr.dp_f_deps)
-        if np.any(k_cp < 0.0):  # an anti-diffusive eps' equation is the flutter of NUMERICS.md 2.1
+        if np.any(k_cp < 0.0):  # an anti-diffusive eps' equation is the flutter of docs/numerics.md#failure-modes
             raise FloatingPointError("dP_f/deps < 0: the frictional closure is not monotone here")
         mu_f = np.asarray(fr.mu_f)
         # solid cells beside the channel carry no stress: with the harmonic corner mean this
@@ -366,7 +355,7 @@ class BinModel:
         # linearisation P_f ~ P_f* - lambda_f (div v - div v*) into an implicit frictional bulk
         # viscosity in the momentum matrix; the lagged part lambda_f div v* goes with the
         # pressure, so at convergence both cancel and the stress is the closure's exactly
-        # (docs/numerics.md#frictional-bulk-viscosity).
+        # (docs/numerics.md#outer-iteration).
         lam_f = np.asarray(fr.lambda_f)
         lam = np.where(self.blocked, 0.0, lam)
         return dict(kin=kin, p=p, p_mom=p + lam_f * div, p_f=np.asarray(fr.p_f), k_cp=k_cp, mu=mu, mc=self._corner_mu(mu),
@@ -532,7 +521,7 @@ class BinModel:
         return _solve_5pt(*mats, rhs0, x0=x0), (zero_x, zero_y)
 
     def _eps_correction(self, pr, eps, eps_old, u, v, du, dv, dt):
-        """MFIX's solids-fraction correction (conv_source_epp.f), NUMERICS.md section 1 step 4.
+        """MFIX's solids-fraction correction (conv_source_epp.f), docs/numerics.md#eps-correction.
 
         Row P: V/dt e_P + sum_f eps_up A_f d_f A_f (K_P e_P - K_N e_N) + upwind convection of e
         = -(mass residual of the starred field), with d_f = 1/a_f of the momentum row.
@@ -580,7 +569,7 @@ class BinModel:
         if not self.no_slip:
             self._theta_walls(a_p, b, eps, th_star, u, v, dense)
         bin_kernels.hold_cells(a_p, a_w, a_e, a_s, a_n, b, ~dense, num.theta_initial)
-        if self.theta_floor_above_packing:   # e.g. MFIX's Schaeffer law (docs/physics.md#schaeffer-s-r-o)
+        if self.theta_floor_above_packing:   # e.g. MFIX's Schaeffer law (docs/physics.md#schaeffer-sro)
             bin_kernels.hold_cells(a_p, a_w, a_e, a_s, a_n, b, eps > self.eps_max, num.theta_floor)
         theta = _solve_5pt(a_p, a_w, a_e, a_s, a_n, b, x0=self.theta, rtol=INNER_RTOL)  # start: the iterate
         return np.maximum(theta, num.theta_floor)
@@ -748,7 +737,6 @@ class BinModel:
         self.iteration += 1
         self.last_outer = k
         self.n_capped = n_cap
-        self._record(dt)
         self.last_dt = dt
         # the step grows while the iterations converge easily, but not back to the size that
         # failed last: a rejected step costs max_outer passes, more than several easy steps
@@ -759,23 +747,6 @@ class BinModel:
         elif k > 0.75 * num.max_outer:
             dt *= 0.8
         self.dt = min(dt, num.dt_max)
-
-    def _record(self, dt):
-        if self.series.shape[0] == 0 or self.time >= self.series[-1, 0] + self.series_interval * (1 - 1e-9):
-            row = [self.time, self.mass_orifice, self.mass("bin"), self.mass("all"), self.mass_bottom,
-                   self.mass_top, float(self.eps.max()), float(self.n_capped), dt]
-            self.series = np.vstack([self.series, row])
-        if self.snap_t.size == 0 or self.time >= self.snap_t[-1] + self.snapshot_interval * (1 - 1e-9):
-            self.snapshot()
-
-    def snapshot(self):
-        """Append eps, Theta and the cell-centred velocities at the current time."""
-        uc, vc = self.centre_velocity()
-        self.snap_t = np.append(self.snap_t, self.time)
-        self.snap_eps = np.concatenate([self.snap_eps, self.eps[None]])
-        self.snap_theta = np.concatenate([self.snap_theta, self.theta[None]])
-        self.snap_u = np.concatenate([self.snap_u, uc[None]])
-        self.snap_v = np.concatenate([self.snap_v, vc[None]])
 
     def centre_velocity(self):
         """Face velocities averaged to the cell centres [m/s], shapes (ny, nx)."""
@@ -794,7 +765,7 @@ class BinModel:
 
     _STATE_KEYS = ("eps", "theta", "u", "v", "time", "iteration", "dt", "mass_orifice", "mass_bottom",
                    "mass_top", "rejections", "dt_fail", "eps_reached", "cap_cell_seconds", "cap_time", "w_now",
-                   "series", "snap_t", "snap_eps", "snap_u", "snap_v", "snap_theta", "mass_initial")
+                   "mass_initial")
 
     def state(self) -> dict:
         return {k: (np.array(getattr(self, k)) if isinstance(getattr(self, k), np.ndarray) else getattr(self, k))
@@ -830,104 +801,3 @@ class BinModel:
         rate = self.time / wall if wall > 0 else 0.0
         return (f"t={self.time:.3f} s ({rate:.2e} simulated s per wall s) dt={self.dt:.1e} "
                 f"W={self.w_now:.2f} kg/(s m) outer={self.last_outer}")
-
-
-# --------------------------------------------------------------------------- runner
-def to_dataset(model: BinModel, wall_time: float = float("nan")):
-    """The result Dataset: W(t) and mass time series, snapshots, plateau and run figures."""
-    import xarray as xr
-
-    from granflow.continuum.bin_analysis import beverloo_c, detect_plateau, windowed_rate
-    from granflow.io.netcdf import provenance_attrs
-
-    case, gr = model.case, model.grid
-    out = case.output
-    ser = {name: model.series[:, k] for k, name in enumerate(SERIES)}
-    t = ser["time"]
-    w = windowed_rate(np.concatenate([[0.0], t]), np.concatenate([[0.0], ser["mass_orifice"]]), out.w_window)[1:]
-    pl = detect_plateau(t, w, out.plateau_min, out.plateau_tol, out.w_window)
-    d_o = float(np.count_nonzero(gr.orifice) * gr.dx)
-    rho_b = case.geometry.fill_eps * model.rho_s
-    balance = (ser["mass_bin"] - model.mass_initial + ser["mass_orifice"] + ser["mass_top"]) / model.mass_initial \
-        if t.size else np.zeros(0)
-    ds = xr.Dataset(
-        {
-            "W": ("time", w, {"units": "kg/(s m)", "long_name": f"discharge rate per unit depth, {out.w_window} s window"}),
-            "mass_orifice": ("time", ser["mass_orifice"], {"units": "kg/m", "long_name": "cumulative mass through the orifice"}),
-            "mass_bin": ("time", ser["mass_bin"], {"units": "kg/m", "long_name": "solids mass in the bin (above the plate)"}),
-            "mass_balance": ("time", balance, {"units": "1", "long_name": "(M_bin - M_0 + M_orifice + M_top)/M_0"}),
-            "eps_max_t": ("time", ser["eps_max"], {"units": "1", "long_name": "largest eps_s in the domain"}),
-            "n_capped": ("time", ser["n_capped"], {"units": "1", "long_name": "cells where the mu_f cap acts"}),
-            "dt": ("time", ser["dt"], {"units": "s"}),
-            "eps_s": (("t_snap", "y", "x"), model.snap_eps, {"units": "1"}),
-            "theta": (("t_snap", "y", "x"), model.snap_theta, {"units": "m^2/s^2"}),
-            "u_s": (("t_snap", "y", "x"), model.snap_u, {"units": "m/s", "long_name": "x velocity at cell centres"}),
-            "v_s": (("t_snap", "y", "x"), model.snap_v, {"units": "m/s", "long_name": "y velocity at cell centres"}),
-        },
-        coords={"time": ("time", t, {"units": "s"}), "t_snap": ("t_snap", model.snap_t, {"units": "s"}),
-                "x": ("x", gr.xc, {"units": "m"}), "y": ("y", gr.yc, {"units": "m"})},
-    )
-    ds.attrs.update(provenance_attrs(case))
-    ds.attrs.update({
-        "plateau_found": int(pl.found), "plateau_t_start": pl.t_start, "plateau_t_end": pl.t_end,
-        "W_plateau": pl.w_mean, "W_plateau_err": pl.w_err, "plateau_drift": pl.drift, "plateau_scatter": pl.scatter,
-        "C_beverloo": float(beverloo_c(pl.w_mean, rho_b, d_o, case.geometry.g)) if pl.found else np.nan,
-        "orifice_width": d_o, "orifice_offset": float(gr.orifice_offset), "rho_B": rho_b,
-        "eps_reached": model.eps_reached, "cap_cell_seconds": model.cap_cell_seconds, "cap_time": model.cap_time,
-        "rejected_steps": model.rejections, "steps": model.iteration, "cells": gr.nx * gr.ny,
-        "wall_time": wall_time, "sim_time": model.time,
-        "mass_balance_max": float(np.max(np.abs(balance))) if balance.size else 0.0,
-    })
-    return ds
-
-
-def figure(ds, path):
-    """W(t) with the detected plateau shaded (paper fig 1 for one run)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from granflow.io.atomic import atomic_path
-
-    fig, ax = plt.subplots(figsize=(6, 4))
-    ax.plot(ds["time"], ds["W"], lw=1.2, label=ds.attrs.get("case_name", "bin"))
-    if ds.attrs.get("plateau_found"):
-        ax.axvspan(ds.attrs["plateau_t_start"], ds.attrs["plateau_t_end"], color="0.85", zorder=0,
-                   label=f"plateau W = {ds.attrs['W_plateau']:.2f} kg/(s m)")
-    ax.set_xlabel("t [s]")
-    ax.set_ylabel("W [kg/(s m)]")
-    ax.set_title(f"D_o = {100 * ds.attrs['orifice_width']:.1f} cm")
-    ax.legend(loc="lower right")
-    fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png", dpi=120)
-    plt.close(fig)
-    return path
-
-
-@register_runner("bin", figure=figure, stem="bin")
-def run_case(case, options):
-    """Run a bin case through the shared Simulation (checkpoints, resume, NaN guard, progress)."""
-    from granflow.api import case_hash
-    from granflow.simulation import Simulation
-
-    model = BinModel(case)
-    sim = Simulation(model, stop_time=case.output.t_end, checkpoint_dir=options.checkpoint_dir,
-                     meta={"case_hash": case_hash(case)}, progress=not options.quiet,
-                     description=f"bin {case.name}")
-    if options.resume:
-        sim.resume()
-    if not options.quiet:
-        gr = model.grid
-        # measured (benchmarks/RESULTS.md, the full-preset runs of 2026-12-16 09:10-09:50 UTC, each
-        # beside another run on 2 cores): wall s per simulated s per cell on the shipped grid (10000
-        # cells, 2.5 mm rows over the orifice), whole 2 s runs; a uniform 5 mm grid costs 0.7-0.9 times that
-        lo, hi = (0.0157, 0.0172) if model.theta_floor_above_packing else (0.0070, 0.0087)
-        cost = gr.nx * gr.ny * case.output.t_end / 60.0
-        print(f"bin {case.name}: {gr.nx} x {gr.ny} = {gr.nx * gr.ny} cells, t_end = {case.output.t_end} s, "
-              f"dt {case.numerics.dt_initial:.0e}..{case.numerics.dt_max:.0e} s (adaptive); "
-              f"roughly {lo * cost:.1f}-{hi * cost:.1f} min of wall time")
-    t0 = _time.perf_counter()
-    sim.run()
-    return to_dataset(model, _time.perf_counter() - t0)

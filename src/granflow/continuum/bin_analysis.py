@@ -1,5 +1,5 @@
 """Discharge-rate analysis of a bin run: W(t) from the cumulative orifice mass, plateau detection,
-Beverloo's constant (DESIGN.md section 3, paper eq 23)."""
+Beverloo's constant (docs/physics.md#beverloo, paper eq 23)."""
 from __future__ import annotations
 
 from typing import NamedTuple

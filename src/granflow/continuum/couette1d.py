@@ -1,7 +1,7 @@
 """Steady 1D granular Couette flow between plates at y = 0 (moving at -U_w) and y = h (+U_w).
 
-Gravity-free, solids in vacuum, fully developed in x (paper figs 3-4, DESIGN.md section 3).
-With no mean normal velocity the steady equations are (NUMERICS.md section 4)
+Gravity-free, solids in vacuum, fully developed in x (paper figs 3-4, docs/physics.md#couette-case).
+With no mean normal velocity the steady equations are (docs/numerics.md#couette-solver)
 
 * y-momentum:  p_s(eps, Theta) + p_f(eps) = P, uniform across the gap          (eqs 2, 4, 5, 7)
 * x-momentum:  d/dy [(mu_s + mu_f) du/dy] = 0                                    (eqs 2, 4, 5, 9)
@@ -37,9 +37,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
-import xarray as xr
 
-from granflow.api import register_runner
 from granflow.closures import entry, get
 from granflow.continuum.eos import NormalStress
 
@@ -192,7 +190,7 @@ def jacobian(problem: CouetteProblem, x: np.ndarray, base: Evaluation) -> sp.csc
 
     Node j's rows depend on u and Theta at j-1, j, j+1 and on ln P; perturbing every third
     node at once recovers three columns per residual evaluation. The velocity step is tiny
-    and absolute (plug regions have du ~ 1e-7 m/s per cell, NUMERICS.md section 4); ln Theta
+    and absolute (plug regions have du ~ 1e-7 m/s per cell, docs/numerics.md#couette-solver); ln Theta
     and ln P steps are relative by construction (1e-11 U_w still changes a plug face stress
     by some 1e-2 Pa against a round-off of 1e-13 Pa). The mass row is exact: it depends on node
     j only through eps_j.
@@ -402,7 +400,7 @@ def solve_newton(problem: CouetteProblem, rtol: float = 1e-10, max_iter: int = 2
 
     pb = stage_problem(eps_now, g0_now)
     # the dilute start: a short pseudo-time relaxation from a uniform state gets into
-    # Newton's basin (plain Newton from a uniform guess stalls: NUMERICS.md section 4); if
+    # Newton's basin (plain Newton from a uniform guess stalls: docs/numerics.md#couette-solver); if
     # Newton still fails, relax further and try again
     march = CouetteMarch(pb)
     march_tol = 3e-2
@@ -507,70 +505,3 @@ def solve(problem: CouetteProblem, route: str = "newton", rtol: float = 1e-10, m
     if route == "march":
         return solve_march(problem, rtol, max_steps, **kw)
     raise ValueError(f"route = {route!r}: allowed 'newton' or 'march'")
-
-
-def to_dataset(problem: CouetteProblem, ev: Evaluation, stats: SolveStats, case=None) -> xr.Dataset:
-    """Profiles at the nodes with the coordinate y_over_h; face quantities interpolated."""
-    pb = problem
-    f = ev.faces
-
-    def at_nodes(face_values):
-        v = np.empty(pb.n_cells + 1)
-        v[1:-1] = 0.5 * (face_values[1:] + face_values[:-1])
-        v[0], v[-1] = face_values[0], face_values[-1]
-        return v
-
-    kin_n = pb.kin(ev.eps, ev.theta, pb.kinetic_params)
-    fr_n = pb.fr(ev.eps, ev.theta, 0.0, 0.5 * at_nodes(f["gdot"]) ** 2, pb.frictional_params)
-    coords = {"y_over_h": ("y_over_h", pb.y / pb.h, {"long_name": "y/h", "units": "1"})}
-    data = {
-        "eps": (("y_over_h",), ev.eps, {"long_name": "solids volume fraction", "units": "1"}),
-        "u": (("y_over_h",), ev.u, {"long_name": "solids velocity", "units": "m/s"}),
-        "theta": (("y_over_h",), ev.theta, {"long_name": "granular temperature", "units": "m^2/s^2"}),
-        "p_total": (("y_over_h",), kin_n.p_s + fr_n.p_f, {"long_name": "normal stress p_s + p_f", "units": "Pa"}),
-        "p_f": (("y_over_h",), fr_n.p_f, {"long_name": "frictional pressure", "units": "Pa"}),
-        "tau": (("y_over_h",), at_nodes(f["tau"]), {"long_name": "shear stress", "units": "Pa"}),
-        "mu_s": (("y_over_h",), at_nodes(f["mu_s"]), {"long_name": "kinetic shear viscosity", "units": "Pa s"}),
-        "mu_f": (("y_over_h",), at_nodes(f["mu_f"]), {"long_name": "frictional viscosity", "units": "Pa s"}),
-    }
-    attrs = {"model": pb.frictional, "route": stats.route, "converged": int(stats.converged),
-             "residual": stats.residual, "iterations": stats.iterations,
-             "residual_evaluations": stats.residual_evaluations, "solve_wall_time_s": stats.wall_time,
-             "eps_max_reached": float(np.max(ev.eps)), "theta_min": float(np.min(ev.theta)),
-             "theta_floor_binds": int(np.min(ev.theta) < THETA_FLOOR), "normal_stress_Pa": ev.p,
-             "shear_stress_Pa": float(np.mean(f["tau"])), "mu_f_cap_active_faces": int(np.sum(f["capped"])),
-             "mass_error": float(np.dot(pb.vol, ev.eps) / pb.h - pb.eps_mean),
-             "n_cells": pb.n_cells}
-    ds = xr.Dataset(data, coords=coords, attrs=attrs)
-    if case is not None:
-        from granflow.io.netcdf import provenance_attrs
-
-        ds.attrs.update(provenance_attrs(case))
-    return ds
-
-
-def figure(ds: xr.Dataset, path):
-    """eps, u/U_w and Theta across the gap, written atomically as a PNG."""
-    from granflow.studies.figures import couette_profiles_figure
-
-    return couette_profiles_figure({ds.attrs.get("model", "continuum"): ds}, path)
-
-
-@register_runner("couette", figure=figure, stem="couette")
-def run_case(case, options):
-    """Runner of case kind "couette": solve by the case's route, return the profile Dataset."""
-    from granflow.api import case_hash
-
-    pb = problem_from_case(case)
-    nm = case.numerics
-    if nm.route == "march":
-        x, ev, stats = solve_march(pb, nm.rtol, nm.max_steps, progress=not options.quiet,
-                                   checkpoint_dir=options.checkpoint_dir, resume=options.resume,
-                                   meta={"case_hash": case_hash(case)})
-    else:
-        x, ev, stats = solve_newton(pb, nm.rtol, nm.max_steps)
-    if not stats.converged:
-        from granflow.errors import RunAborted
-
-        raise RunAborted(f"Couette solve ({nm.route}) did not converge: residual {stats.residual:.2e} > {nm.rtol:.1e}")
-    return to_dataset(pb, ev, stats, case)

@@ -1,6 +1,6 @@
 """Solids fraction from the normal stress: invert P = p_s(eps, Theta) + p_f(eps) cell by cell.
 
-Used by the steady 1D solver (NUMERICS.md section 4): with eps eliminated, the stiff packing
+Used by the steady 1D solver (docs/numerics.md#couette-solver): with eps eliminated, the stiff packing
 law never enters a Newton iteration directly.
 """
 from __future__ import annotations

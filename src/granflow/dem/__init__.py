@@ -1,4 +1,4 @@
-"""2D soft-sphere DEM engine (numba). No file I/O here (DESIGN.md section 1).
+"""2D soft-sphere DEM engine (numba). No file I/O here (docs/architecture.md).
 
 - ``contact``: the Hookean law with tangential history (LAMMPS gran/hooke/history) parameters;
 - ``engine``: the kernels (linked cells with skin, forces, walls, velocity Verlet);

@@ -1,4 +1,4 @@
-"""DEM cases: the paper's gravity-free shear (Couette) cell (fig 3-4, DESIGN.md section 3).
+"""DEM cases: the paper's gravity-free shear (Couette) cell (fig 3-4, docs/physics.md#couette-case).
 
 Each case is a function from keyword parameters (a frozen dataclass) to a ready-to-run
 ``DEMSystem``; the same function serves the runner, the tests and the benchmark.
@@ -158,7 +158,7 @@ def quick_preset(p: ShearCellParams, stiffness: float = 1.0e3) -> ShearCellParam
     """The same cell with k/m lowered to ``stiffness`` (U_w/d)^2 (dt follows from t_c/50).
 
     The scaled profiles depend on the stiffness only through k/(m (U_w/d)^2) (8e4 in the
-    paper), so 1e3 keeps overlaps near 1 % of d; DESIGN.md section 3 reports Theta/U_w^2
+    paper), so 1e3 keeps overlaps near 1 % of d; docs/physics.md#couette-case reports Theta/U_w^2
     10-20 % higher at 800 than at 8e4, so outputs of this preset must say they are softer.
     """
     if stiffness < 1.0e3:

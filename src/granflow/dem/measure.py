@@ -5,7 +5,7 @@ consecutive samples; the estimate pools all samples and its standard error is th
 block estimates (batch means), which accounts for the correlation between nearby samples as
 long as a block is longer than the correlation time.
 
-Definitions (DESIGN.md section 2), for bins j of width dy across the gap:
+Definitions (docs/physics.md#dem-granular-temperature), for bins j of width dy across the gap:
 
 - area fraction nu_j = <sum_i A_ij> / (L dy), A_ij the exact area of disk i inside strip j
   (difference of two circular-segment areas), averaged over samples;

@@ -1,4 +1,5 @@
-"""Runner of the ``couette_dem`` case: the shear cell driven by the shared run loop.
+"""The DEM shear cell as a steppable model (the ``couette_dem`` case; its run is
+``granflow.runs.couette_dem``).
 
 ``ShearCellModel`` follows the protocol of ``granflow.simulation`` (time, iteration, step,
 state/load_state, check, diagnostics, progress_text). Every event (a profile sample, a
@@ -8,28 +9,23 @@ resumed from any checkpoint takes exactly the same steps as an uninterrupted one
 from __future__ import annotations
 
 import math
-import sys
 import time as _time
 
 import numpy as np
 
-from granflow.api import register_runner
 from granflow.dem import engine as E
-from granflow.dem.cases import MASS_CONVENTION, ShearCellParams, shear_cell
+from granflow.dem.cases import ShearCellParams, shear_cell
 from granflow.dem.measure import ProfileAccumulator
 from granflow.dem.system import DEMSystem
 
-__all__ = ["ShearCellModel", "run_case", "figure", "profiles_dataset"]
+__all__ = ["ShearCellModel", "SERIES", "THETA_DEFINITION"]
 
 SERIES = ("strain", "kinetic_energy", "rotational_energy", "wall_shear_stress_top",
           "wall_normal_stress_top", "wall_shear_stress_bottom", "wall_normal_stress_bottom",
           "max_overlap", "rebuilds")
 
 THETA_DEFINITION = ("Theta = (<u'u'> + <v'v'>)/2, translational, fluctuations about the bin's "
-                    "time-averaged mean velocity (DESIGN.md section 2)")
-
-#: assumed speed for the cost line printed before a run [particle-steps/s]
-_ASSUMED_SPEED = 3.0e7
+                    "time-averaged mean velocity (docs/physics.md#dem-granular-temperature)")
 
 
 class ShearCellModel:
@@ -223,175 +219,3 @@ class ShearCellModel:
         self.phase = int(st["model_phase"])
         self._time_offset = float(st["model_time_offset"])
         self._problem = None
-
-
-def profiles_dataset(res, U_w, h, series=None, attrs=None, system=None):
-    """The profile Dataset (coordinate ``y_over_h``) from ``ProfileAccumulator.result()``-like
-    data, with optional time series and a final particle snapshot (``particle_x`` ...,
-    dimension ``particle``, by particle id) of ``system``; shared by the runner and
-    ``import-lammps``."""
-    import xarray as xr
-
-    y = np.asarray(res["y"]) / h
-    data = {}
-    units = {"area_fraction": "1", "u": "m/s", "theta": "m^2/s^2", "v": "m/s"}
-    for k in ("area_fraction", "u", "theta", "v"):
-        if k not in res:
-            continue
-        data[k] = ("y_over_h", np.asarray(res[k]), {"units": units[k]})
-        data[f"se_{k}"] = ("y_over_h", np.asarray(res[f"se_{k}"]),
-                           {"units": units[k], "long_name": f"block standard error of {k}"})
-    data["u_over_U_w"] = ("y_over_h", np.asarray(res["u"]) / U_w, {"units": "1"})
-    data["theta_over_U_w2"] = ("y_over_h", np.asarray(res["theta"]) / U_w**2, {"units": "1"})
-    data["theta"][2]["definition"] = THETA_DEFINITION
-    coords = {"y_over_h": ("y_over_h", y, {"units": "1", "long_name": "bin centre / gap h"})}
-    if series and len(series.get("time", [])):
-        coords["time"] = ("time", np.asarray(series["time"]), {"units": "s"})
-        su = {"strain": "1", "kinetic_energy": "J", "rotational_energy": "J", "max_overlap": "1",
-              "rebuilds": "1"}
-        for k in SERIES:
-            if k in series:
-                data[k] = ("time", np.asarray(series[k]),
-                           {"units": su.get(k, "N/m (2D: force on the wall per unit length)")})
-    if system is not None:
-        L = system.box.L
-        snap = {"particle_x": (system.field("x") % L, "m"), "particle_y": (system.field("y"), "m"),
-                "particle_vx": (system.field("vx"), "m/s"), "particle_vy": (system.field("vy"), "m/s"),
-                "particle_omega": (system.field("omega"), "rad/s"), "particle_r": (system.field("radius"), "m")}
-        for k, (v, unit) in snap.items():
-            data[k] = ("particle", v, {"units": unit, "long_name": f"{k[9:]} at the end of the run"})
-    return xr.Dataset(data, coords=coords, attrs=dict(attrs or {}))
-
-
-def _steady_evidence(series, t_start):
-    """Means of KE and top-wall shear stress over the two halves of the averaging window."""
-    t = np.asarray(series["time"])
-    sel = t > t_start
-    out = {}
-    for k in ("kinetic_energy", "wall_shear_stress_top"):
-        v = np.asarray(series[k])[sel]
-        if v.size >= 4:
-            a, b = v[: v.size // 2].mean(), v[v.size // 2:].mean()
-            out[f"steady_{k}_first_half"] = float(a)
-            out[f"steady_{k}_second_half"] = float(b)
-            out[f"steady_{k}_rel_change"] = float((b - a) / abs(a)) if a != 0 else float("nan")
-    return out
-
-
-def _cost_line(model: ShearCellModel):
-    p = model.params
-    work = model.total_steps * p.n_particles
-    return (f"DEM shear cell: {p.n_particles} disks, dt = {p.dt:.4g} s (t_c/{p.dt_over_tc:g}), "
-            f"{model.total_steps} steps ({model.average_to_time:.3g} s simulated"
-            f"{', the first ' + str(model.develop_steps) + ' softer' if model.develop_steps else ''}), "
-            f"~{work / _ASSUMED_SPEED / 60:.1f} min at {_ASSUMED_SPEED / 1e6:.0f} M particle-steps/s")
-
-
-def figure(ds, path):
-    """Three profiles across the gap (area fraction, u/U_w, Theta/U_w^2) with block errors."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from granflow.io.atomic import atomic_path
-
-    U = float(ds.attrs.get("U_w", 1.0))
-    y = ds["y_over_h"].values
-    fig, axes = plt.subplots(1, 3, figsize=(11, 4), sharey=True)
-    panels = [("area_fraction", 1.0, r"area fraction $\nu$"), ("u", U, r"$u/U_w$"),
-              ("theta", U * U, r"$\Theta/U_w^2$")]
-    for ax, (k, scale, label) in zip(axes, panels):
-        ax.errorbar(ds[k].values / scale, y, xerr=2 * ds[f"se_{k}"].values / scale, fmt="o-", ms=3,
-                    capsize=2)
-        ax.set_xlabel(label)
-        ax.grid(alpha=0.3)
-    axes[0].set_ylabel("y/h")
-    import textwrap
-
-    title = f"DEM shear cell: {ds.attrs.get('preset_note', '')}; bars: 2 block standard errors"
-    fig.suptitle("\n".join(textwrap.wrap(title, 120)), fontsize=8)
-    fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png", dpi=120)
-    plt.close(fig)
-    return path
-
-
-def _run_attrs(case, model: ShearCellModel):
-    from granflow.io.netcdf import provenance_attrs
-
-    p = model.params
-    attrs = provenance_attrs(case)
-    quick = case.run.preset == "quick"
-    note = (f"QUICK PRESET: k/m lowered to {p.k_n_over_m:.4g} 1/s^2, stiffness number "
-            f"k/(m (U_w/d)^2) = {p.stiffness_number:.4g} instead of the case's "
-            f"{case.contact.k_n_over_m / (p.U_w / p.d) ** 2:.4g}; Theta is expected higher than "
-            f"at the paper's stiffness" if quick else
-            f"paper stiffness k/m = {p.k_n_over_m:.4g} 1/s^2 (stiffness number {p.stiffness_number:.4g})")
-    attrs.update({
-        "mass_convention": MASS_CONVENTION, "preset": case.run.preset, "preset_note": note,
-        "stiffness_number": p.stiffness_number, "k_n_over_m": p.k_n_over_m, "U_w": p.U_w, "h": p.h,
-        "L": p.L, "d": p.d, "n_particles": p.n_particles, "dt": p.dt, "t_c": p.t_c,
-        "mass": p.mass, "inertia": p.inertia, "contact_law": "hooke_history (LAMMPS gran/hooke/history)",
-        "theta_definition": THETA_DEFINITION,
-        "average_from_time": model.average_from_time, "average_to_time": model.average_to_time,
-        "average_from_strain": model.average_from_time * p.strain_rate,
-        "average_to_strain": model.average_to_time * p.strain_rate,
-        "develop_note": (f"first {case.run.develop_strain:g} strain units at the softer stiffness "
-                         f"number {model.develop_params.stiffness_number:.4g} (dt "
-                         f"{model.develop_params.dt:.4g} s), then the case's stiffness with the "
-                         f"contact history reset; settle and averaging all at the case's stiffness"
-                         if model.develop_params is not None else "none"),
-        "wall_velocities": "y = 0 wall at -U_w, y = h wall at +U_w (x direction)",
-    })
-    attrs.update(_steady_evidence(model.series, model.average_from_time))
-    return attrs
-
-
-def _make_model(case):
-    from granflow.errors import InputError
-
-    r = case.run
-    params = case.to_params()
-    dev = None
-    if r.develop_strain > 0:
-        from granflow.dem.cases import quick_preset
-
-        dev = quick_preset(params, r.develop_stiffness)
-    model = ShearCellModel(params, settle_strain=r.settle_strain,
-                           average_strain=r.average_strain, n_bins=r.n_bins, n_blocks=r.n_blocks,
-                           samples_per_block=r.samples_per_block, series_strain=r.series_strain,
-                           batch_steps=case.numerics.batch_steps, develop_params=dev,
-                           develop_strain=r.develop_strain)
-    try:
-        model.system.threads = case.numerics.threads
-    except ValueError as exc:
-        raise InputError(f"numerics.{exc}") from None
-    return model
-
-
-@register_runner("couette_dem", figure=figure, stem="couette_dem")
-def run_case(case, options):
-    """Run the DEM shear cell to the end of its averaging window; return the profile Dataset."""
-    from granflow.api import case_hash
-    from granflow.simulation import Simulation, WallTimeInterval
-
-    model = _make_model(case)
-    sim = Simulation(model, stop_iteration=model.total_steps, checkpoint_dir=options.checkpoint_dir,
-                     checkpoint_schedule=WallTimeInterval(case.run.checkpoint_wall_s),
-                     meta={"case_hash": case_hash(case)}, progress=not options.quiet,
-                     description="DEM shear cell")
-    resumed = sim.resume() if options.resume else False
-    if not options.quiet:
-        if options.resume:
-            print(f"resumed at step {model.iteration}" if resumed else
-                  f"no checkpoint in {options.checkpoint_dir}: starting from the beginning", file=sys.stderr)
-        print(_cost_line(model), file=sys.stderr)
-        if case.run.preset == "quick":
-            print(_run_attrs(case, model)["preset_note"], file=sys.stderr)
-    sim.run()
-    res = model.profiles.result()
-    series = {k: np.asarray(v) for k, v in model.series.items()}
-    return profiles_dataset(res, model.params.U_w, model.params.h, series, _run_attrs(case, model),
-                            system=model.system)

@@ -12,7 +12,7 @@ from granflow.dem.contact import HookeHistory
 __all__ = ["Box", "DEMSystem", "INERTIA_FACTORS"]
 
 #: moment of inertia I = factor m r^2. "sphere" (2/5) is the default: the particles are spheres
-#: whose centres move in a plane (the mass is the sphere mass, DESIGN.md section 3, as MFIX's 2D
+#: whose centres move in a plane (the mass is the sphere mass, docs/physics.md#dem-contact-law, as MFIX's 2D
 #: DEM has it, and LAMMPS ``fix nve/sphere`` uses 2/5); "disk" (1/2) is a flat disk.
 INERTIA_FACTORS = {"sphere": 0.4, "disk": 0.5}
 

@@ -1,4 +1,4 @@
-"""Case model of the 2D bin discharge (continuum), DESIGN.md section 3 (paper figs 1-2)."""
+"""Case model of the 2D bin discharge (continuum), docs/physics.md#bin-case (paper figs 1-2)."""
 from __future__ import annotations
 
 import math
@@ -14,7 +14,7 @@ class BinGeometry(Frozen):
 
     The bin occupies 0 <= x <= width, 0 <= y <= height; the orifice is the part of the bottom
     plate (y = 0) with |x - width/2| < orifice/2. Below the plate the domain is extended by
-    ``extension`` (NUMERICS.md section 3, item 6) so the outflow condition does not sit on the
+    ``extension`` (docs/numerics.md#orifice) so the outflow condition does not sit on the
     orifice plane; W is measured on the plane itself.
     """
 
@@ -37,7 +37,7 @@ class BinGeometry(Frozen):
 
 
 class BinNumerics(Frozen):
-    """Grid, time step and outer-iteration controls (NUMERICS.md sections 1 and 3)."""
+    """Grid, time step and outer-iteration controls (docs/numerics.md#outer-iteration)."""
 
     dx: float = Field(0.002, gt=0.0, description="cell width [m]")
     dy: float = Field(0.005, gt=0.0, description="cell height [m] (above the fine zone, if there is one)")

@@ -1,4 +1,4 @@
-"""Case model of the 1D gravity-free Couette cell (continuum), DESIGN.md section 3."""
+"""Case model of the 1D gravity-free Couette cell (continuum), docs/physics.md#couette-case."""
 from __future__ import annotations
 
 from typing import Literal

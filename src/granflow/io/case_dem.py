@@ -1,4 +1,4 @@
-"""Case model of the DEM shear (Couette) cell, ``kind = "couette_dem"`` (DESIGN.md section 3).
+"""Case model of the DEM shear (Couette) cell, ``kind = "couette_dem"`` (docs/physics.md#couette-case).
 
 Mass convention: the particle mass is the sphere mass m = pi d^3 rho_s / 6 (1 g for d = 1 cm,
 rho_s = 6000/pi kg/m^3), and the stiffnesses are given per particle mass, k/m [1/s^2].
