@@ -17,7 +17,7 @@ import tomllib
 from pathlib import Path
 from typing import Annotated, Any, Literal, Union
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, Field, StringConstraints, ValidationError, model_validator
 
 from granflow.closures._registry import available
 from granflow.closures.frictional import SchaefferParams, SrivastavaSundaresanParams
@@ -27,9 +27,18 @@ from granflow.errors import InputError
 
 
 class Frozen(BaseModel):
-    """Base of every case block: immutable, unknown keys refused."""
+    """Base of every case block: immutable, unknown keys refused, every number finite (no inf
+    or NaN in any float field), and strict types: a float field takes a float or an int, a bool
+    field only true / false, an int field only an int, a string field only a string (nothing
+    converted quietly: ``t_end = true`` or ``no_slip = "yes"`` are refused)."""
 
-    model_config = ConfigDict(frozen=True, extra="forbid")
+    model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False, strict=True)
+
+
+#: a case ``name``: it goes into file names and the default output folder ``results/<name>``,
+#: so letters, digits and ``_ . + -`` only, not starting with ``.`` or ``-`` (no ``/``, no ``..``)
+NAME_PATTERN = r"^[A-Za-z0-9_][A-Za-z0-9_.+-]{0,99}$"
+CaseName = Annotated[str, StringConstraints(pattern=NAME_PATTERN)]
 
 
 class Particles(Frozen):
@@ -184,6 +193,18 @@ def apply_overrides(data: dict, overrides: list[str] | tuple[str, ...]) -> dict:
     return data
 
 
+#: clearer words for pydantic's messages on the strict, finite types of ``Frozen``
+_FRIENDLY = {
+    "finite_number": "must be a finite number (inf and nan are not allowed)",
+    "float_type": "must be a number (a float or an integer; true/false and strings are not numbers)",
+    "int_type": "must be an integer",
+    "bool_type": "must be true or false",
+    "string_type": "must be a string",
+    "string_pattern_mismatch": "must be letters, digits and _ . + - only, not starting with . or - (it names "
+                               "files and the output folder)",
+}
+
+
 def format_validation_error(exc: ValidationError, prefix: str = "", names: dict | None = None) -> str:
     """One line per problem: ``field a.b: value X: what is allowed``, joined by '; '.
 
@@ -200,7 +221,9 @@ def format_validation_error(exc: ValidationError, prefix: str = "", names: dict 
             parts.append(f"{prefix}{loc}: required key is missing")
         else:
             where = f"{prefix}{loc}: " if loc else prefix
-            parts.append(f"{where}value {err['input']!r}: {msg}" if not isinstance(err["input"], dict)
+            msg = _FRIENDLY.get(err["type"], msg)
+            value = str(err["input"]).lower() if isinstance(err["input"], bool) else repr(err["input"])
+            parts.append(f"{where}value {value}: {msg}" if not isinstance(err["input"], dict)
                          else f"{where}{msg}")
     return "; ".join(parts)
 
@@ -215,6 +238,11 @@ def read_toml(path: str | Path) -> dict:
         raise InputError(f"case file {str(path)!r}: no such file") from None
     except IsADirectoryError:
         raise InputError(f"case file {str(path)!r}: is a directory, expected a TOML file") from None
+    except OSError as exc:  # no permission, an I/O error...
+        raise InputError(f"case file {str(path)!r}: cannot be read ({exc.strerror or exc})") from None
+    except UnicodeDecodeError as exc:
+        raise InputError(f"case file {str(path)!r}: not a text file (byte {exc.start} is not UTF-8); "
+                         "expected a TOML file") from None
     except tomllib.TOMLDecodeError as exc:
         raise InputError(f"case file {str(path)!r}: not valid TOML ({exc})") from None
 
@@ -244,6 +272,13 @@ def load_case(source, overrides: list[str] | tuple[str, ...] = ()):
         return model.model_validate(data)
     except ValidationError as exc:
         raise InputError(format_validation_error(exc)) from None
+
+
+def case_warnings(case: Frozen) -> list[str]:
+    """One line each where a valid case leaves the range its model is meant for (e.g. a bin
+    orifice under about 5 particle diameters); empty for most cases."""
+    warn = getattr(case, "range_warnings", None)
+    return list(warn()) if callable(warn) else []
 
 
 def case_json(case: Frozen) -> str:

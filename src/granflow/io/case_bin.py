@@ -6,7 +6,11 @@ from typing import Literal
 
 from pydantic import Field, model_validator
 
-from granflow.io.case import FrictionalSpec, Frozen, KineticSpec, Particles, WallSpec, register_case_kind
+from granflow.io.case import CaseName, FrictionalSpec, Frozen, KineticSpec, Particles, WallSpec, register_case_kind
+
+
+#: orifices narrower than this many particle diameters are outside the model's range (warned)
+ORIFICE_MIN_D = 5.0
 
 
 class BinGeometry(Frozen):
@@ -94,7 +98,7 @@ class BinCase(Frozen):
     """The continuum bin discharge: Johnson-Jackson walls, gravity, solids in vacuum."""
 
     kind: Literal["bin"]
-    name: str = "bin"
+    name: CaseName = "bin"
     particles: Particles
     kinetic: KineticSpec = KineticSpec()
     frictional: FrictionalSpec
@@ -106,6 +110,14 @@ class BinCase(Frozen):
     @model_validator(mode="after")
     def _consistent(self):
         g, n = self.geometry, self.numerics
+        d = self.particles.d
+        if g.orifice > 0.0 and not d < g.orifice:
+            raise ValueError(f"particles.d = {d!r}: must be below geometry.orifice = {g.orifice!r} (a particle has "
+                             "to pass through the orifice; a continuum model wants it at least about 5 d wide)")
+        for key, length in (("width", g.width), ("height", g.height)):
+            if not d < length:
+                raise ValueError(f"particles.d = {d!r}: must be below geometry.{key} = {length!r} (the particle "
+                                 "does not fit in the bin)")
         if not g.fill_eps < self.frictional.eps_max:
             raise ValueError(f"geometry.fill_eps = {g.fill_eps!r}: must be below frictional.eps_max = {self.frictional.eps_max!r}")
         nx = g.width / n.dx
@@ -136,3 +148,13 @@ class BinCase(Frozen):
         if not n.dt_min <= n.dt_initial <= n.dt_max:
             raise ValueError(f"numerics.dt_initial = {n.dt_initial!r}: must lie in [dt_min, dt_max]")
         return self
+
+    def range_warnings(self) -> list[str]:
+        """Where the case leaves the range the continuum model is meant for (allowed, but said)."""
+        g, d = self.geometry, self.particles.d
+        out = []
+        if 0.0 < g.orifice < ORIFICE_MIN_D * d:
+            out.append(f"geometry.orifice = {g.orifice!r} is {g.orifice / d:.3g} particle diameters "
+                       f"(particles.d = {d!r}): below about {ORIFICE_MIN_D:g} a bin arches and jams, which no "
+                       "continuum model describes, and Beverloo's law does not hold")
+        return out

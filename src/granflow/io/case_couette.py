@@ -5,7 +5,7 @@ from typing import Literal
 
 from pydantic import Field, model_validator
 
-from granflow.io.case import FrictionalSpec, Frozen, KineticSpec, Particles, WallSpec, register_case_kind
+from granflow.io.case import CaseName, FrictionalSpec, Frozen, KineticSpec, Particles, WallSpec, register_case_kind
 
 
 class CouetteGeometry(Frozen):
@@ -31,7 +31,7 @@ class CouetteCase(Frozen):
     """The continuum Couette case: both walls Johnson-Jackson, no gravity, solids in vacuum."""
 
     kind: Literal["couette"]
-    name: str = "couette"
+    name: CaseName = "couette"
     particles: Particles
     kinetic: KineticSpec = KineticSpec()
     frictional: FrictionalSpec
@@ -41,6 +41,9 @@ class CouetteCase(Frozen):
 
     @model_validator(mode="after")
     def _below_packing(self):
+        if not self.particles.d < self.geometry.h:
+            raise ValueError(f"particles.d = {self.particles.d!r}: must be below geometry.h = {self.geometry.h!r} "
+                             "(the particle does not fit in the gap)")
         eps_max = self.frictional.eps_max
         if not self.geometry.eps_mean < eps_max:
             raise ValueError(

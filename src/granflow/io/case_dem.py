@@ -9,7 +9,7 @@ from typing import Literal
 
 from pydantic import Field, model_validator
 
-from granflow.io.case import Frozen, Particles, register_case_kind
+from granflow.io.case import CaseName, Frozen, Particles, register_case_kind
 
 
 class DEMContact(Frozen):
@@ -68,7 +68,7 @@ class CouetteDEMCase(Frozen):
     """The DEM shear cell of the paper's fig 3-4: gravity-free, periodic x, two moving walls."""
 
     kind: Literal["couette_dem"]
-    name: str = "couette_dem"
+    name: CaseName = "couette_dem"
     particles: Particles
     contact: DEMContact = DEMContact()
     geometry: DEMGeometry = DEMGeometry()
