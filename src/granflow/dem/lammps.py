@@ -108,9 +108,23 @@ def parse_dump(text: str):
     Raises
     ------
     ValueError
-        If the text is not a dump or lacks a needed column (named in the message).
+        If the text is not a dump, is cut short, lacks a needed column (named in the message),
+        has no atoms, or holds a number that is not finite (inf, nan) or not a number.
     """
     lines = text.splitlines()
+
+    def line(k, what):
+        if k >= len(lines):
+            raise ValueError(f"line {k + 1}: the dump ends early, expected {what}")
+        return lines[k]
+
+    def number(k, what, kind=int):
+        raw = line(k, what).strip()
+        try:
+            return kind(raw)
+        except ValueError:
+            raise ValueError(f"line {k + 1}: expected {what}, got {raw[:40]!r}") from None
+
     snaps = []
     i = 0
     while i < len(lines):
@@ -119,20 +133,46 @@ def parse_dump(text: str):
                 raise ValueError(f"line {i + 1}: expected 'ITEM: TIMESTEP', got {lines[i][:40]!r}")
             i += 1
             continue
-        step = int(lines[i + 1])
-        if not lines[i + 2].startswith("ITEM: NUMBER OF ATOMS"):
+        step = number(i + 1, "the timestep (an integer)")
+        if not line(i + 2, "'ITEM: NUMBER OF ATOMS'").startswith("ITEM: NUMBER OF ATOMS"):
             raise ValueError(f"line {i + 3}: expected 'ITEM: NUMBER OF ATOMS'")
-        n = int(lines[i + 3])
-        if not lines[i + 4].startswith("ITEM: BOX BOUNDS"):
+        n = number(i + 3, "the number of atoms (an integer)")
+        if n < 1:
+            raise ValueError(f"line {i + 4}: snapshot at step {step} has {n} atoms; expected at least 1")
+        if not line(i + 4, "'ITEM: BOX BOUNDS'").startswith("ITEM: BOX BOUNDS"):
             raise ValueError(f"line {i + 5}: expected 'ITEM: BOX BOUNDS'")
-        bounds = tuple(tuple(float(v) for v in lines[i + 5 + k].split()[:2]) for k in range(3))
-        head = lines[i + 8]
+        bounds = []
+        for k in range(3):
+            words = line(i + 5 + k, "a line of box bounds (lo hi)").split()[:2]
+            try:
+                lo, hi = (float(v) for v in words)
+            except ValueError:
+                raise ValueError(f"line {i + 6 + k}: expected box bounds 'lo hi', got {lines[i + 5 + k][:40]!r}") from None
+            if not (np.isfinite(lo) and np.isfinite(hi) and lo < hi):
+                raise ValueError(f"line {i + 6 + k}: box bounds {lo!r} {hi!r}: expected finite numbers, lo below hi")
+            bounds.append((lo, hi))
+        bounds = tuple(bounds)
+        head = line(i + 8, "'ITEM: ATOMS ...'")
         if not head.startswith("ITEM: ATOMS"):
             raise ValueError(f"line {i + 9}: expected 'ITEM: ATOMS'")
         names = head.split()[2:]
-        block = np.loadtxt(io.StringIO("\n".join(lines[i + 9:i + 9 + n])), ndmin=2)
+        if not names:
+            raise ValueError(f"line {i + 9}: 'ITEM: ATOMS' names no columns; dump with: id x y vx vy radius")
+        rows = lines[i + 9:i + 9 + n]
+        if len(rows) < n:
+            raise ValueError(f"snapshot at step {step}: {len(rows)} rows of {n} atoms (the dump ends early)")
+        try:
+            block = np.loadtxt(io.StringIO("\n".join(rows)), ndmin=2)
+        except ValueError as exc:
+            raise ValueError(f"snapshot at step {step}: a row that is not numbers ({str(exc).splitlines()[0][:60]})") from None
         if block.shape != (n, len(names)):
-            raise ValueError(f"snapshot at step {step}: {block.shape[0]} rows of {n} atoms")
+            raise ValueError(f"snapshot at step {step}: {block.shape[0]} rows of {block.shape[1]} columns, "
+                             f"expected {n} rows of the {len(names)} columns {' '.join(names)}")
+        bad = ~np.isfinite(block)
+        if bad.any():
+            r, c = np.argwhere(bad)[0]
+            raise ValueError(f"snapshot at step {step}: line {i + 10 + r}: column {names[c]!r} = {block[r, c]!r}; "
+                             f"every value must be finite ({int(bad.any(axis=1).sum())} such rows)")
         snaps.append(DumpSnapshot(step, bounds, {k: block[:, c] for c, k in enumerate(names)}))
         i += 9 + n
     if not snaps:
@@ -143,6 +183,13 @@ def parse_dump(text: str):
             raise ValueError(f"dump column {need!r} missing; dump with: id x y vx vy radius")
     if "radius" not in cols and "diameter" not in cols:
         raise ValueError("dump column 'radius' (or 'diameter') missing; dump with: id x y vx vy radius")
+    for s in snaps:
+        if set(s.columns) != set(cols):
+            raise ValueError(f"snapshot at step {s.timestep}: columns {' '.join(s.columns)} differ from the first "
+                             f"snapshot's {' '.join(cols)}")
+        size = s["radius"] if "radius" in s.columns else s["diameter"]
+        if np.any(size <= 0):
+            raise ValueError(f"snapshot at step {s.timestep}: a particle radius or diameter <= 0")
     return snaps
 
 
