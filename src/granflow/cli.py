@@ -6,12 +6,14 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from pathlib import Path
 
 from pydantic import ValidationError
 
 from granflow.errors import InputError, RunAborted
+from granflow.io.numbers import finite_float, parse_finite
 
 
 class _Parser(argparse.ArgumentParser):
@@ -25,18 +27,18 @@ class _Parser(argparse.ArgumentParser):
 
 _STATE_FLAGS = {  # flag -> (field of ClosureState, type, help)
     "--model": ("model", str, "frictional model: schaeffer | srivastava_sundaresan"),
-    "--eps": ("eps", float, "solids volume fraction [-]"),
-    "--theta": ("theta", float, "granular temperature [m^2/s^2]"),
-    "--div-v": ("div_v", float, "velocity divergence [1/s]"),
-    "--strain-sq": ("strain_sq", float, "S:S of the deviatoric strain rate [1/s^2]"),
-    "--d": ("d", float, "particle diameter [m]"),
-    "--rho-s": ("rho_s", float, "material density [kg/m^3]"),
-    "--e": ("e", float, "restitution coefficient [-]"),
-    "--delta": ("delta", float, "internal friction angle [degrees]"),
-    "--eps-max": ("eps_max", float, "packing limit [-]"),
-    "--eps-min": ("eps_min", float, "S-S friction onset [-]"),
+    "--eps": ("eps", finite_float, "solids volume fraction [-]"),
+    "--theta": ("theta", finite_float, "granular temperature [m^2/s^2]"),
+    "--div-v": ("div_v", finite_float, "velocity divergence [1/s]"),
+    "--strain-sq": ("strain_sq", finite_float, "S:S of the deviatoric strain rate [1/s^2]"),
+    "--d": ("d", finite_float, "particle diameter [m]"),
+    "--rho-s": ("rho_s", finite_float, "material density [kg/m^3]"),
+    "--e": ("e", finite_float, "restitution coefficient [-]"),
+    "--delta": ("delta", finite_float, "internal friction angle [degrees]"),
+    "--eps-max": ("eps_max", finite_float, "packing limit [-]"),
+    "--eps-min": ("eps_min", finite_float, "S-S friction onset [-]"),
     "--pc-form": ("pc_form", str, "S-S P_c form: paper | continuous"),
-    "--mu-f-max": ("mu_f_max", float, "cap on mu_f [Pa s] (default: none)"),
+    "--mu-f-max": ("mu_f_max", finite_float, "cap on mu_f [Pa s] (default: none)"),
 }
 
 
@@ -57,16 +59,22 @@ def _cmd_closures(args) -> int:
     from granflow.closures.state import QUANTITIES, UNITS, evaluate
 
     if args.closures_command == "plot":
-        from granflow.studies.closure_figures import write_closure_figures
+        from granflow.io.paths import check_output_dir
 
         state = _closure_state(args)
+        check_output_dir(args.output)
+        from granflow.studies.closure_figures import write_closure_figures
+
         for path in write_closure_figures(args.output, state):
             print(path)
         return 0
     state = _closure_state(args)
     values = evaluate(state)
     if args.json:
-        print(json.dumps({**values, "inputs": state.model_dump()}))
+        # strict JSON: a quantity that is not finite at this state (e.g. P_c at the packing
+        # limit) is null, never NaN or Infinity, which JSON does not have
+        finite = {k: (v if math.isfinite(v) else None) for k, v in values.items()}
+        print(json.dumps({**finite, "inputs": state.model_dump()}, allow_nan=False))
         return 0
     from rich.console import Console
     from rich.table import Table
@@ -88,31 +96,78 @@ def _add_state_flags(parser, default=None):
 
 # --------------------------------------------------------------------------- cases
 
+def _warn(case) -> None:
+    """Say, on stderr, where a valid case leaves its model's range (one line each)."""
+    from granflow.io.case import case_warnings
+
+    for line in case_warnings(case):
+        print(f"granflow: warning: {line}", file=sys.stderr)
+
+
 def _cmd_check(args) -> int:
     from granflow.io.case import load_case
 
     case = load_case(args.case, args.set)
+    _warn(case)
     print(json.dumps(case.model_dump(mode="json"), indent=2))
     return 0
 
 
 def _cmd_run(args) -> int:
-    from granflow.api import run_to_directory
+    from granflow.api import run_to_directory, runner
     from granflow.io.case import load_case
+    from granflow.io.checkpoint import load_checkpoint
+    from granflow.io.paths import OutputLock, check_output_dir, check_output_file
+    from granflow.simulation import CHECKPOINT_NAME
 
     case = load_case(args.case, args.set)
-    paths = run_to_directory(case, args.output, resume=args.resume, quiet=args.quiet)
+    r = runner(case.kind)
+    out = Path(args.output) if args.output else Path("results") / case.name
+    # everything the run will write, checked before any work
+    check_output_dir(out / "checkpoints", "-o", out)
+    check_output_file(out / f"{r.stem}.nc", "-o", out)
+    if r.figure is not None:
+        check_output_file(out / f"{r.stem}.png", "-o", out)
+    _warn(case)
+    with OutputLock(out, "-o"):
+        ckpt = out / "checkpoints" / CHECKPOINT_NAME
+        if args.resume and (ckpt.exists() or ckpt.is_symlink()):
+            load_checkpoint(ckpt)  # a damaged checkpoint is refused here, before any work
+        paths = run_to_directory(case, out, resume=args.resume, quiet=args.quiet)
     for path in paths:
         print(path)
     return 0
 
 
 def _numbers(flag: str, text: str) -> list[float]:
-    """Comma-separated numbers of a command-line option, or an InputError naming it."""
+    """Comma-separated finite numbers of a command-line option, or an InputError naming it."""
     try:
-        return [float(x) for x in text.split(",")]
+        return [parse_finite(x) for x in text.split(",")]
     except ValueError:
-        raise InputError(f"{flag} = {text!r}: expected numbers separated by commas, e.g. 10,5,2.5") from None
+        raise InputError(f"{flag} = {text!r}: expected numbers separated by commas, e.g. 10,5,2.5 (finite: not inf or nan)") from None
+
+
+def _check_scheduler(address: str) -> None:
+    """Refuse a ``--scheduler`` that cannot be reached, before any work (one TCP connect)."""
+    import socket
+
+    scheme, sep, rest = address.strip().partition("://")
+    if not sep:
+        scheme, rest = "tcp", address.strip()
+    if scheme not in ("tcp", "tls"):
+        return  # another protocol: dask itself is asked when the study connects
+    host, colon, port = rest.rpartition(":")
+    if not colon:
+        host, port = rest, "8786"
+    host = host.strip("[]")
+    if not host or not port.isdigit() or not 0 < int(port) < 65536:
+        raise InputError(f"--scheduler {address!r}: expected an address tcp://HOST:PORT, e.g. tcp://127.0.0.1:8786")
+    try:
+        socket.create_connection((host, int(port)), timeout=5).close()
+    except OSError as exc:
+        why = exc.strerror or str(exc) or type(exc).__name__
+        raise InputError(f"--scheduler {address!r}: cannot be reached ({why}); start the scheduler "
+                         "(dask scheduler) or leave out --scheduler for a local cluster") from None
 
 
 def _grids(args):
@@ -125,6 +180,23 @@ def _grids(args):
 
 
 def _cmd_study(args) -> int:
+    from granflow.io.paths import OutputLock, check_output_dir
+
+    if args.study not in ("couette", "beverloo", "paper"):
+        raise InputError(f"study {args.study!r}: not available in this version")
+    grids = _grids(args)
+    if args.cap is not None and not args.cap > 0.0:
+        raise InputError(f"--cap {args.cap!r}: must be a viscosity cap above 0 [Pa s]")
+    out = Path(args.output)
+    for part in {"couette": ["couette"], "beverloo": ["beverloo"], "paper": ["couette", "beverloo"]}[args.study]:
+        check_output_dir(out / part / "runs", "-o", out)
+    if args.scheduler is not None:
+        _check_scheduler(args.scheduler)
+    with OutputLock(out, "-o"):
+        return _run_study(args, grids)
+
+
+def _run_study(args, grids) -> int:
     if args.study == "couette":
         from granflow.studies.couette import couette_study
 
@@ -137,7 +209,7 @@ def _cmd_study(args) -> int:
         from granflow.studies.beverloo import beverloo_study
 
         study = beverloo_study(args.output, args.preset, cap=args.cap, scheduler=args.scheduler,
-                               progress=not args.quiet, checks=True if args.checks else None, grids=_grids(args))
+                               progress=not args.quiet, checks=True if args.checks else None, grids=grids)
         for path in study.files:
             print(path)
         return 0
@@ -146,7 +218,7 @@ def _cmd_study(args) -> int:
 
         cap = 10.0 if args.cap is None else args.cap
         print(paper_study(args.output, args.preset, scheduler=args.scheduler, progress=not args.quiet, cap=cap,
-                          grids=_grids(args)))
+                          grids=grids))
         return 0
     raise InputError(f"study {args.study!r}: not available in this version")
 
@@ -193,7 +265,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="quick: minutes (softer DEM contacts, said in the outputs); full: the paper's case (hours); "
                         "tiny: seconds, plumbing only")
     p.add_argument("--fit-specularity", action="store_true", help="fit phi of each model to the DEM profiles")
-    p.add_argument("--cap", type=float, default=None, metavar="PA_S",
+    p.add_argument("--cap", type=finite_float, default=None, metavar="PA_S",
                    help="beverloo: also run S-S with mu_f capped at this value [Pa s] and report the ratio "
                         "(paper: default 10 Pa s = 100 poise, the paper's cap)")
     p.add_argument("--checks", action="store_true",

@@ -11,6 +11,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from granflow.errors import InputError
+from granflow.io.numbers import finite_float
 
 __all__ = ["add_dem_commands"]
 
@@ -33,7 +34,7 @@ def add_dem_commands(subparsers) -> None:
     i.add_argument("-o", "--output", default="lammps_profiles.nc", help="NetCDF file to write")
     i.add_argument("--n-bins", type=int, default=40, help="bins across the gap (default 40)")
     i.add_argument("--blocks", type=int, default=10, help="blocks for the standard errors (default 10)")
-    i.add_argument("--U-w", dest="U_w", type=float, default=10.0, help="wall speed [m/s] for u/U_w (default 10)")
+    i.add_argument("--U-w", dest="U_w", type=finite_float, default=10.0, help="wall speed [m/s] for u/U_w (default 10)")
     i.add_argument("--skip", type=int, default=0, help="snapshots to drop at the start (not yet steady)")
     i.set_defaults(func=_cmd_import)
 
@@ -45,11 +46,14 @@ def _cmd_export(args) -> int:
     from granflow.io.atomic import write_text
     from granflow.io.case import load_case
 
+    from granflow.io.paths import check_output_dir
+
     case = load_case(args.case, args.set)
     if case.kind != "couette_dem":
         raise InputError(f"kind = {case.kind!r}: export-lammps handles kind 'couette_dem' only")
     if args.steps is not None and args.steps < 1:
         raise InputError(f"--steps {args.steps}: must be at least 1")
+    check_output_dir(args.directory, "directory")
     params = case.to_params()
     model = _make_model(case)
     out = Path(args.directory)
@@ -68,6 +72,8 @@ def _cmd_export(args) -> int:
 
 
 def _cmd_import(args) -> int:
+    import numpy as np
+
     from granflow import __version__
     from granflow.dem.cases import MASS_CONVENTION
     from granflow.dem.lammps import parse_dump
@@ -75,22 +81,40 @@ def _cmd_import(args) -> int:
     from granflow.dem.run import profiles_dataset
     from granflow.io.netcdf import git_commit, write_dataset
 
+    from granflow.io.paths import check_output_file
+
+    # the flags and the output first: nothing is read before they are known to be good
+    if args.n_bins < 1:
+        raise InputError(f"--n-bins {args.n_bins}: must be at least 1")
+    if args.blocks < 2:
+        raise InputError(f"--blocks {args.blocks}: must be at least 2")
+    if args.skip < 0:
+        raise InputError(f"--skip {args.skip}: must be 0 or more (snapshots dropped at the start)")
+    if not args.U_w > 0.0:
+        raise InputError(f"--U-w {args.U_w!r}: must be a wall speed above 0 [m/s]")
+    check_output_file(args.output, "-o")
     snaps = []
     for name in args.dumps:
         try:
             text = Path(name).read_text()
         except OSError as exc:
-            raise InputError(f"dump {name!r}: cannot be read ({exc.strerror})") from None
+            raise InputError(f"dump {name!r}: cannot be read ({exc.strerror or exc})") from None
+        except UnicodeDecodeError as exc:
+            raise InputError(f"dump {name!r}: not a text dump (byte {exc.start} is not UTF-8); expected a "
+                             "LAMMPS text dump (dump custom)") from None
         try:
             snaps.extend(parse_dump(text))
         except ValueError as exc:
             raise InputError(f"dump {name!r}: {exc}") from None
+    if len({tuple(sorted(s.columns)) for s in snaps}) > 1:
+        raise InputError("dumps: their columns differ; give dumps of one run")
     snaps.sort(key=lambda s: s.timestep)
+    if args.skip >= len(snaps):
+        raise InputError(f"--skip {args.skip}: must be below the {len(snaps)} snapshots")
     snaps = snaps[args.skip:]
-    if args.n_bins < 1:
-        raise InputError(f"--n-bins {args.n_bins}: must be at least 1")
-    if args.blocks < 2 or len(snaps) < args.blocks:
-        raise InputError(f"--blocks {args.blocks}: must be between 2 and the {len(snaps)} snapshots")
+    if len(snaps) < args.blocks:
+        raise InputError(f"--blocks {args.blocks}: must be between 2 and the {len(snaps)} snapshots"
+                         + (f" left after --skip {args.skip}" if args.skip else ""))
     (xlo, xhi), (ylo, yhi), _ = snaps[0].bounds
     per_block = len(snaps) // args.blocks
     acc = ProfileAccumulator(xhi - xlo, yhi - ylo, args.n_bins, per_block)
@@ -103,6 +127,10 @@ def _cmd_import(args) -> int:
              "mass_convention": MASS_CONVENTION + " (as in the input granflow exports)",
              "granflow_version": __version__, "git_commit": git_commit(),
              "preset_note": "imported from LAMMPS dumps"}
-    ds = profiles_dataset(acc.result(), args.U_w, yhi - ylo, None, attrs)
+    result = acc.result()
+    # (u and theta are NaN in a bin no particle visited; the area fraction is always a number)
+    if not np.all(np.isfinite(result["area_fraction"])):
+        raise InputError("dumps: the area fraction profile is not finite; nothing written")
+    ds = profiles_dataset(result, args.U_w, yhi - ylo, None, attrs)
     print(write_dataset(ds, args.output))
     return 0
