@@ -3,11 +3,18 @@ through dask.distributed (a local cluster by default, or an existing scheduler).
 
 A finished run is the NetCDF file ``<cache>/<kind>-<name>-<hash>.nc``; a rerun of the study
 reuses it. An interrupted run resumes from its checkpoint folder ``<cache>/<hash>.ckpt``.
+
+Nothing on disk is trusted: a cached file is used only if it opens and reads whole and the
+case hash in its attributes (``case_hash``, or the hash of its resolved ``case``) is the hash
+of the case asked for. A bad entry (truncated, garbled, another case's result) is said in one
+line, moved aside to ``<name>.bad`` and computed again; so is a damaged checkpoint.
 """
 from __future__ import annotations
 
+import hashlib
 import os
 import shutil
+import sys
 import time
 from pathlib import Path
 
@@ -19,6 +26,71 @@ def cached_path(case, cache_dir) -> Path:
     return Path(cache_dir) / f"{case.kind}-{case.name}-{case_hash(case)}.nc"
 
 
+def _say(text: str) -> None:
+    print(f"granflow: {text}", file=sys.stderr, flush=True)
+
+
+def _move_aside(path: Path, why: str) -> None:
+    bad = path.with_name(path.name + ".bad")
+    try:
+        os.replace(path, bad)
+        where = f"moved to {bad.name}"
+    except OSError as exc:
+        try:
+            path.unlink()
+            where = f"removed (could not be moved: {exc.strerror})"
+        except OSError:
+            where = "left in place (could neither be moved nor removed)"
+    _say(f"cache: {str(path)!r} {why}: {where}, computing it again")
+
+
+def entry_problem(case, path) -> str | None:
+    """None if the cached file at ``path`` is a whole result of ``case``, else what is wrong."""
+    from granflow.io.netcdf import read_dataset
+
+    try:
+        ds = read_dataset(path)
+    except Exception as exc:  # noqa: BLE001 - any damage: truncated, garbled, not NetCDF
+        text = (getattr(exc, "strerror", None) or str(exc) or type(exc).__name__).splitlines()[0][:80]
+        return f"cannot be read ({type(exc).__name__}: {text})"
+    want = case_hash(case)
+    have = ds.attrs.get("case_hash")
+    if have is None and "case" in ds.attrs:  # written before the hash was stored: hash its case
+        have = hashlib.sha256(str(ds.attrs["case"]).encode()).hexdigest()[:16]
+    if have is None:
+        return "carries no case (no case_hash or case attribute)"
+    if have != want:
+        other = ds.attrs.get("case_name", "")
+        return f"holds another case's result (case hash {have}{f', case {other!r}' if other else ''}, not {want})"
+    return None
+
+
+def cached_result(case, cache_dir) -> Path | None:
+    """The verified cached result of ``case`` in ``cache_dir``, or None (a bad entry is moved aside)."""
+    path = cached_path(case, cache_dir)
+    if not (path.exists() or path.is_symlink()):
+        return None
+    problem = entry_problem(case, path)
+    if problem is None:
+        return path
+    _move_aside(path, problem)
+    return None
+
+
+def _check_checkpoint(ckpt: Path) -> None:
+    """Move a damaged checkpoint of the cache aside, so the run starts again instead of failing."""
+    from granflow.errors import InputError
+    from granflow.io.checkpoint import load_checkpoint
+
+    if not ckpt.is_dir():
+        return
+    for f in sorted(ckpt.glob("*.npz")):
+        try:
+            load_checkpoint(f)
+        except InputError:
+            _move_aside(f, "is a damaged checkpoint")
+
+
 def run_one(case_data: dict, cache_dir: str) -> str:
     """Run one case (given as plain data, so it travels to a worker) unless cached."""
     from granflow.api import run
@@ -26,13 +98,16 @@ def run_one(case_data: dict, cache_dir: str) -> str:
     from granflow.io.netcdf import write_dataset
 
     case = load_case(case_data)
-    path = cached_path(case, cache_dir)
-    if path.exists():
+    path = cached_result(case, cache_dir)
+    if path is not None:
         return str(path)
+    path = cached_path(case, cache_dir)
     ckpt = Path(cache_dir) / f"{case_hash(case)}.ckpt"
+    _check_checkpoint(ckpt)
     t0 = time.perf_counter()
     ds = run(case, checkpoint_dir=ckpt, resume=True, quiet=True)
     ds.attrs["run_wall_time_s"] = time.perf_counter() - t0
+    ds.attrs["case_hash"] = case_hash(case)  # what the cache checks on every reuse
     write_dataset(ds, path)
     shutil.rmtree(ckpt, ignore_errors=True)
     return str(path)
@@ -51,7 +126,10 @@ def run_many(cases, cache_dir, scheduler: str | None = None, progress: bool = Tr
     for d in set(dirs):
         d.mkdir(parents=True, exist_ok=True)
     paths = [cached_path(c, d) for c, d in zip(cases, dirs)]
-    missing = [(c, d) for c, d, p in zip(cases, dirs, paths) if not p.exists()]
+    missing = [(c, d) for c, d in zip(cases, dirs) if cached_result(c, d) is None]
+    if progress:
+        # no cost estimate: nothing in granflow models a run's wall time before it has run
+        _say(f"{description}: {len(cases)} runs, {len(cases) - len(missing)} cached, {len(missing)} to run")
     if not missing:
         return paths
     if len(missing) == 1 and scheduler is None:
@@ -62,7 +140,12 @@ def run_many(cases, cache_dir, scheduler: str | None = None, progress: bool = Tr
     from dask.distributed import Client, LocalCluster, as_completed
 
     if scheduler:
-        client = Client(scheduler)
+        try:
+            client = Client(scheduler, timeout=10)
+        except (OSError, ValueError, TypeError) as exc:
+            from granflow.errors import InputError
+
+            raise InputError(f"--scheduler {scheduler!r}: cannot connect ({str(exc).splitlines()[0][:100]})") from None
         cluster = None
     else:
         workers = max(1, min(len(missing), os.cpu_count() or 1))
