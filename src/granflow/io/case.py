@@ -211,8 +211,10 @@ def format_validation_error(exc: ValidationError, prefix: str = "", names: dict 
     ``names`` maps a field's dotted location to the name the user typed (e.g. a CLI flag).
     """
     parts = []
+    tags = set(available("frictional"))  # a tagged union puts the tag into the location: drop it
     for err in exc.errors():
-        loc = ".".join(str(p) for p in err["loc"])
+        loc = ".".join(str(p) for i, p in enumerate(err["loc"])
+                       if not (i > 0 and err["loc"][i - 1] == "frictional" and p in tags))
         loc = (names or {}).get(loc, loc)
         msg = err["msg"].removeprefix("Value error, ")
         if err["type"] == "extra_forbidden":
