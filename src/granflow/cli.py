@@ -123,11 +123,12 @@ def _cmd_run(args) -> int:
     case = load_case(args.case, args.set)
     r = runner(case.kind)
     out = Path(args.output) if args.output else Path("results") / case.name
+    raw = args.output if args.output else str(out)
     # everything the run will write, checked before any work
-    check_output_dir(out / "checkpoints", "-o", out)
-    check_output_file(out / f"{r.stem}.nc", "-o", out)
+    check_output_dir(out / "checkpoints", "-o", raw)
+    check_output_file(out / f"{r.stem}.nc", "-o", raw)
     if r.figure is not None:
-        check_output_file(out / f"{r.stem}.png", "-o", out)
+        check_output_file(out / f"{r.stem}.png", "-o", raw)
     _warn(case)
     with OutputLock(out, "-o"):
         ckpt = out / "checkpoints" / CHECKPOINT_NAME
@@ -189,7 +190,7 @@ def _cmd_study(args) -> int:
         raise InputError(f"--cap {args.cap!r}: must be a viscosity cap above 0 [Pa s]")
     out = Path(args.output)
     for part in {"couette": ["couette"], "beverloo": ["beverloo"], "paper": ["couette", "beverloo"]}[args.study]:
-        check_output_dir(out / part / "runs", "-o", out)
+        check_output_dir(out / part / "runs", "-o", args.output)
     if args.scheduler is not None:
         _check_scheduler(args.scheduler)
     with OutputLock(out, "-o"):

@@ -25,13 +25,13 @@ __all__ = ["check_output_dir", "check_output_file", "OutputLock", "LOCK_NAME"]
 LOCK_NAME = ".granflow.lock"
 
 
-def _probe_writable(folder: Path, flag: str, shown: Path) -> None:
+def _probe_writable(folder: Path, flag: str, raw: str) -> None:
     """Create and remove a file in ``folder`` (a real test: permissions, read-only mounts)."""
     try:
         fd, probe = tempfile.mkstemp(prefix=".granflow-probe-", dir=folder)
     except OSError as exc:
-        where = "folder" if folder == shown else f"folder {str(folder)!r}"
-        raise InputError(f"{flag} {str(shown)!r}: {where} is not writable ({exc.strerror}); "
+        where = "folder" if folder == Path(raw) else f"folder {str(folder)!r}"
+        raise InputError(f"{flag} {raw!r}: {where} is not writable ({exc.strerror}); "
                          "give a folder you can write to") from None
     os.close(fd)
     os.unlink(probe)
@@ -42,44 +42,46 @@ def check_output_dir(path, flag: str = "-o", shown=None) -> Path:
 
     ``shown``: the path as the user gave it (``path`` may be a folder below it), for the message.
     """
-    path = Path(path)
-    shown = path if shown is None else Path(shown)
+    raw = str(path) if shown is None else str(shown)   # as typed: Path() drops a trailing slash
+    path, shown = Path(path), Path(raw)
     name = "" if path == shown else f"{str(path)!r} "
     if path.is_symlink() and not path.exists():
-        raise InputError(f"{flag} {str(shown)!r}: {name}is a broken link; give a folder")
+        raise InputError(f"{flag} {raw!r}: {name}is a broken link; give a folder")
     if path.exists():
         if not path.is_dir():
-            raise InputError(f"{flag} {str(shown)!r}: {name}is a file, expected a folder" +
+            raise InputError(f"{flag} {raw!r}: {name}is a file, expected a folder" +
                              (" (or a name that does not exist yet)" if not name else ""))
-        _probe_writable(path, flag, shown)
+        _probe_writable(path, flag, raw)
         return path
     above = path.parent
     while True:
         if above.is_symlink() and not above.exists() and above == shown:
-            raise InputError(f"{flag} {str(shown)!r}: is a broken link; give a folder")
+            raise InputError(f"{flag} {raw!r}: is a broken link; give a folder")
         if above.is_symlink() and not above.exists():
-            raise InputError(f"{flag} {str(shown)!r}: {str(above)!r} is a broken link; give a folder")
+            raise InputError(f"{flag} {raw!r}: {str(above)!r} is a broken link; give a folder")
         if above.exists() or above.parent == above:
             break
         above = above.parent
     if not above.exists():
-        raise InputError(f"{flag} {str(shown)!r}: no existing folder above it")
+        raise InputError(f"{flag} {raw!r}: no existing folder above it")
     if not above.is_dir() and above == shown:
-        raise InputError(f"{flag} {str(shown)!r}: is a file, expected a folder (or a name that does not exist yet)")
+        raise InputError(f"{flag} {raw!r}: is a file, expected a folder (or a name that does not exist yet)")
     if not above.is_dir():
-        raise InputError(f"{flag} {str(shown)!r}: {str(above)!r} is a file, a folder cannot be created inside it")
-    _probe_writable(above, flag, shown)
+        raise InputError(f"{flag} {raw!r}: {str(above)!r} is a file, a folder cannot be created inside it")
+    _probe_writable(above, flag, raw)
     return path
 
 
 def check_output_file(path, flag: str = "-o", shown=None) -> Path:
     """Refuse ``path`` unless a file can be written there (its folder checked as above)."""
-    path = Path(path)
-    shown = path if shown is None else Path(shown)
+    raw = str(path) if shown is None else str(shown)
+    path, shown = Path(path), Path(raw)
     name = "" if path == shown else f"{str(path)!r} "
     if path.is_dir():
-        raise InputError(f"{flag} {str(shown)!r}: {name}is a folder, expected a file name")
-    check_output_dir(path.parent, flag, shown)
+        raise InputError(f"{flag} {raw!r}: {name}is a folder, expected a file name")
+    if raw.endswith(("/", os.sep)) and path == shown:
+        raise InputError(f"{flag} {raw!r}: ends in '/', which names a folder; expected a file name")
+    check_output_dir(path.parent, flag, raw)
     return path
 
 
