@@ -135,3 +135,19 @@ def test_import_lammps_out_of_range_numbers(in_tmp, capsys, flags, flag):
                                         "--blocks", "2", *flags], [flag])
     assert outcome == "refused", err
     assert not (in_tmp / "p.nc").exists()
+
+
+@pytest.mark.parametrize("case_file", SHIPPED)
+def test_every_block_and_top_level_key_given_the_wrong_shape(in_tmp, capsys, case_file):
+    """A table given as a number or a list, a scalar given as a table or a list: refused, one line."""
+    case = load_case(CASES_DIR / case_file)
+    failures = []
+    keys = [name for name in type(case).model_fields]
+    for key in keys:
+        for value in ["3", "[1, 2]", "{a = 1}", '"x"', "inf"]:
+            if key == "name" and value == '"x"':
+                continue  # a good name
+            outcome, err = try_refusal(capsys, ["check", f"cases/{case_file}", "--set", f"{key}={value}"], [key])
+            if outcome != "refused":
+                failures.append(f"{key}={value}: {outcome}: {err.strip()[:200]}")
+    assert not failures, "\n".join(failures)

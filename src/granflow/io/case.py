@@ -269,6 +269,8 @@ def load_case(source, overrides: list[str] | tuple[str, ...] = ()):
     kind = data.get("kind")
     if kind is None:
         raise InputError(f"kind: required key is missing; allowed: {', '.join(case_kinds())}")
+    if not isinstance(kind, str):
+        raise InputError(f"kind: value {kind!r}: must be a string; allowed: {', '.join(case_kinds())}")
     model = case_model(kind)
     try:
         return model.model_validate(data)
