@@ -10,9 +10,12 @@ from pydantic import BaseModel, ConfigDict, Field
 
 
 class Frozen(BaseModel):
-    """Base of every case block: immutable, unknown keys refused."""
+    """Base of every case block: immutable, unknown keys refused, every number finite (no inf
+    or NaN in any float field), and strict types: a float field takes a float or an int, a bool
+    field only true / false, an int field only an int, a string field only a string (nothing
+    converted quietly: ``t_end = true`` or ``no_slip = "yes"`` are refused)."""
 
-    model_config = ConfigDict(frozen=True, extra="forbid")
+    model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False, strict=True)
 
 
 class Particles(Frozen):

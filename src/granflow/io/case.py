@@ -16,7 +16,7 @@ import tomllib
 from pathlib import Path
 from typing import Annotated, Any
 
-from pydantic import BeforeValidator, SerializeAsAny, ValidationError
+from pydantic import BeforeValidator, SerializeAsAny, StringConstraints, ValidationError
 
 import granflow.closures  # noqa: F401  (registers the closures and their case blocks)
 from granflow.closures._registry import available, entry
@@ -44,6 +44,12 @@ def _closure_block(kind: str, default: str | None):
         return spec.model_validate(value)
 
     return Annotated[SerializeAsAny[Frozen], BeforeValidator(validate)]
+
+
+#: a case ``name``: it goes into file names and the default output folder ``results/<name>``,
+#: so letters, digits and ``_ . + -`` only, not starting with ``.`` or ``-`` (no ``/``, no ``..``)
+NAME_PATTERN = r"^[A-Za-z0-9_][A-Za-z0-9_.+-]{0,99}$"
+CaseName = Annotated[str, StringConstraints(pattern=NAME_PATTERN)]
 
 
 def default_block():
@@ -125,14 +131,28 @@ def apply_overrides(data: dict, overrides: list[str] | tuple[str, ...]) -> dict:
     return data
 
 
+#: clearer words for pydantic's messages on the strict, finite types of ``Frozen``
+_FRIENDLY = {
+    "finite_number": "must be a finite number (inf and nan are not allowed)",
+    "float_type": "must be a number (a float or an integer; true/false and strings are not numbers)",
+    "int_type": "must be an integer",
+    "bool_type": "must be true or false",
+    "string_type": "must be a string",
+    "string_pattern_mismatch": "must be letters, digits and _ . + - only, not starting with . or - (it names "
+                               "files and the output folder)",
+}
+
+
 def format_validation_error(exc: ValidationError, prefix: str = "", names: dict | None = None) -> str:
     """One line per problem: ``field a.b: value X: what is allowed``, joined by '; '.
 
     ``names`` maps a field's dotted location to the name the user typed (e.g. a CLI flag).
     """
     parts = []
+    tags = set(available("frictional"))  # a tagged union puts the tag into the location: drop it
     for err in exc.errors():
-        loc = ".".join(str(p) for p in err["loc"])
+        loc = ".".join(str(p) for i, p in enumerate(err["loc"])
+                       if not (i > 0 and err["loc"][i - 1] == "frictional" and p in tags))
         loc = (names or {}).get(loc, loc)
         msg = err["msg"].removeprefix("Value error, ")
         if err["type"] == "extra_forbidden":
@@ -141,7 +161,9 @@ def format_validation_error(exc: ValidationError, prefix: str = "", names: dict 
             parts.append(f"{prefix}{loc}: required key is missing")
         else:
             where = f"{prefix}{loc}: " if loc else prefix
-            parts.append(f"{where}value {err['input']!r}: {msg}" if not isinstance(err["input"], dict)
+            msg = _FRIENDLY.get(err["type"], msg)
+            value = str(err["input"]).lower() if isinstance(err["input"], bool) else repr(err["input"])
+            parts.append(f"{where}value {value}: {msg}" if not isinstance(err["input"], dict)
                          else f"{where}{msg}")
     return "; ".join(parts)
 
@@ -156,6 +178,11 @@ def read_toml(path: str | Path) -> dict:
         raise InputError(f"case file {str(path)!r}: no such file") from None
     except IsADirectoryError:
         raise InputError(f"case file {str(path)!r}: is a directory, expected a TOML file") from None
+    except OSError as exc:  # no permission, an I/O error...
+        raise InputError(f"case file {str(path)!r}: cannot be read ({exc.strerror or exc})") from None
+    except UnicodeDecodeError as exc:
+        raise InputError(f"case file {str(path)!r}: not a text file (byte {exc.start} is not UTF-8); "
+                         "expected a TOML file") from None
     except tomllib.TOMLDecodeError as exc:
         raise InputError(f"case file {str(path)!r}: not valid TOML ({exc})") from None
 
@@ -180,11 +207,20 @@ def load_case(source, overrides: list[str] | tuple[str, ...] = ()):
     kind = data.get("kind")
     if kind is None:
         raise InputError(f"kind: required key is missing; allowed: {', '.join(case_kinds())}")
+    if not isinstance(kind, str):
+        raise InputError(f"kind: value {kind!r}: must be a string; allowed: {', '.join(case_kinds())}")
     model = case_model(kind)
     try:
         return model.model_validate(data)
     except ValidationError as exc:
         raise InputError(format_validation_error(exc)) from None
+
+
+def case_warnings(case: Frozen) -> list[str]:
+    """One line each where a valid case leaves the range its model is meant for (e.g. a bin
+    orifice under about 5 particle diameters); empty for most cases."""
+    warn = getattr(case, "range_warnings", None)
+    return list(warn()) if callable(warn) else []
 
 
 def case_json(case: Frozen) -> str:
