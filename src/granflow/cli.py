@@ -114,14 +114,14 @@ def _cmd_check(args) -> int:
 
 
 def _cmd_run(args) -> int:
-    from granflow.api import run_to_directory, runner
+    from granflow.api import run_spec, run_to_directory
     from granflow.io.case import load_case
     from granflow.io.checkpoint import load_checkpoint
     from granflow.io.paths import OutputLock, check_output_dir, check_output_file
     from granflow.simulation import CHECKPOINT_NAME
 
     case = load_case(args.case, args.set)
-    r = runner(case.kind)
+    r = run_spec(case.kind)
     out = Path(args.output) if args.output else Path("results") / case.name
     raw = args.output if args.output else str(out)
     # everything the run will write, checked before any work

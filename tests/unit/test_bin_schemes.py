@@ -8,7 +8,7 @@ function is second-order accurate where first-order upwind is first-order.
 import numpy as np
 import pytest
 
-from granflow.continuum.bin2d import _convection_correction, _limited_slope, _tvd_corrections
+from granflow.continuum.bin_limiters import convection_correction as _convection_correction, limited_slope as _limited_slope, tvd_corrections as _tvd_corrections
 
 LIMITERS = ("minmod", "van_leer", "superbee")
 
