@@ -112,7 +112,7 @@ def _random_inputs(seed):
     div[rng.random(cells) < 0.1] = 0.0             # neither branch of the P_s div v split
     ss = _lognormal(rng, cells, -2, 3)
     dense = rng.random(cells) < 0.7
-    alpha = 0.5
+    alpha = 0.7                                    # not 0.5, where alpha == 1 - alpha
     n_u = rng.normal(0.0, 1.0, uf)
     return dict(
         corner_mu=[(mu, True), (mu, False)],
