@@ -1,0 +1,113 @@
+"""Contact kernels of the DEM engine: LAMMPS's ``gran/hooke/history`` law between two disks and
+between a disk and a flat wall of infinite mass (docs/physics.md#dem-contact-law).
+
+Conventions of LAMMPS kept: forces are evaluated with the half-step velocities of velocity
+Verlet (as ``fix nve/sphere`` does), the history is incremented by v_t dt and projected on the
+tangent plane every step, and the Coulomb cap mu |F_n| uses the total (spring + dashpot) normal
+force.
+"""
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+from granflow.dem.layout import IM, IOM, IR, IVX, IVY
+
+
+@njit(cache=True, inline="always")
+def pair_force(dx, dy, rsq, radsum, ri, rj, mi, mj, vr1, vr2, omi, omj, s1, s2,
+                kn, kt, gamman, gammat, xmu, dt, update):
+    """Hookean contact with history between two overlapping disks (LAMMPS gran/hooke/history).
+
+    dx, dy = x_i - x_j (minimum image), rsq = dx^2 + dy^2 < radsum^2; vr = v_i - v_j;
+    (s1, s2) the tangential history. Returns the force on i (fpx, fpy), tor3 (the torque on i
+    is -r_i tor3, on j -r_j tor3; the force on j is minus that on i) and the new history.
+    """
+    r = math.sqrt(rsq)
+    rinv = 1.0 / r
+    rsqinv = 1.0 / rsq
+    # normal and tangential parts of the relative velocity
+    vnnr = vr1 * dx + vr2 * dy
+    vn1 = dx * vnnr * rsqinv
+    vn2 = dy * vnnr * rsqinv
+    vt1 = vr1 - vn1
+    vt2 = vr2 - vn2
+    # rotation (z only in 2D): contact-point velocity from both spins
+    wr3 = (ri * omi + rj * omj) * rinv
+    meff = mi * mj / (mi + mj)
+    damp = meff * gamman * vnnr * rsqinv
+    ccel = kn * (radsum - r) * rinv - damp
+    vtr1 = vt1 + dy * wr3
+    vtr2 = vt2 - dx * wr3
+    if update:
+        s1 += vtr1 * dt
+        s2 += vtr2 * dt
+    shrmag = math.sqrt(s1 * s1 + s2 * s2)
+    if update:
+        # keep the history in the current tangent plane
+        rsht = (s1 * dx + s2 * dy) * rsqinv
+        s1 -= rsht * dx
+        s2 -= rsht * dy
+    fs1 = -(kt * s1 + meff * gammat * vtr1)
+    fs2 = -(kt * s2 + meff * gammat * vtr2)
+    fs = math.sqrt(fs1 * fs1 + fs2 * fs2)
+    fn = xmu * abs(ccel * r)
+    if fs > fn:
+        if shrmag != 0.0:
+            # Coulomb: rescale the spring so spring + dashpot equals mu |F_n|
+            c = meff * gammat / kt
+            ratio = fn / fs
+            s1 = ratio * (s1 + c * vtr1) - c * vtr1
+            s2 = ratio * (s2 + c * vtr2) - c * vtr2
+            fs1 *= ratio
+            fs2 *= ratio
+        else:
+            fs1 = 0.0
+            fs2 = 0.0
+    return dx * ccel + fs1, dy * ccel + fs2, rinv * (dx * fs2 - dy * fs1), s1, s2
+
+
+@njit(cache=True, inline="always")
+def wall_contact(P, i, dy, uw, kn, kt, gamman, gammat, xmu, dt, update, hist_row):
+    """Force (fx, fy, torque) of one flat wall on particle i; dy = y_i - y_wall (signed).
+
+    The wall is a body of infinite mass (m_eff = m_i) moving at uw along x; its normal is y,
+    so the tangential history is the scalar x component (LAMMPS's y component is projected
+    away every step for a y-plane).
+    """
+    rad = P[IR, i]
+    rsq = dy * dy
+    if rsq > rad * rad:
+        P[hist_row, i] = 0.0
+        return 0.0, 0.0, 0.0
+    r = abs(dy)
+    rinv = 1.0 / r
+    rsqinv = 1.0 / rsq
+    vr1 = P[IVX, i] - uw
+    vr2 = P[IVY, i]
+    vnnr = vr2 * dy
+    vt1 = vr1
+    wr3 = rad * P[IOM, i] * rinv
+    meff = P[IM, i]
+    damp = meff * gamman * vnnr * rsqinv
+    ccel = kn * (rad - r) * rinv - damp
+    vtr1 = vt1 + dy * wr3
+    s1 = P[hist_row, i]
+    if update:
+        s1 += vtr1 * dt
+    shrmag = abs(s1)
+    fs1 = -(kt * s1 + meff * gammat * vtr1)
+    fs = abs(fs1)
+    fn = xmu * abs(ccel * r)
+    if fs > fn:
+        if shrmag != 0.0:
+            c = meff * gammat / kt
+            ratio = fn / fs
+            s1 = ratio * (s1 + c * vtr1) - c * vtr1
+            fs1 *= ratio
+        else:
+            fs1 = 0.0
+    P[hist_row, i] = s1
+    tor3 = -dy * fs1 * rinv
+    return fs1, dy * ccel, -rad * tor3

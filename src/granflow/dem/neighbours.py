@@ -1,0 +1,219 @@
+"""The DEM engine's neighbour list: linked cells with a skin, a half list in CSR form
+(``nb_start`` (N+1,), ``nb_j`` (M,), j > i), and the tangential history ``H`` (2, M) aligned with
+it (docs/numerics.md#dem).
+
+On every rebuild the particles are sorted by cell (for memory locality) and the history is
+carried from the old list to the new one through the permutation, with its sign flipped where a
+pair changes orientation.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from granflow.dem.boundaries import minimum_image
+from granflow.dem.layout import G_CELL, G_L, G_LY, G_PERY, G_SKIN, IR, IX, IX0, IY, IY0
+
+
+@njit(cache=True)
+def _cell_index(cx, cy, ncx, ncy):
+    """Cell number with the shorter side varying fastest, so that cells adjacent in either
+    direction are close in the sorted particle order (locality in long boxes)."""
+    if ncx <= ncy:
+        return cy * ncx + cx
+    return cx * ncy + cy
+
+
+@njit(cache=True)
+def _neighbour_cells(cx, cy, ncx, ncy, periodic_y, out):
+    """Distinct cells of the 3x3 stencil around (cx, cy); returns how many were written."""
+    n = 0
+    for oy in range(-1, 2):
+        cy2 = cy + oy
+        if periodic_y:
+            cy2 = cy2 % ncy
+        elif cy2 < 0 or cy2 >= ncy:
+            continue
+        for ox in range(-1, 2):
+            cx2 = (cx + ox) % ncx
+            c = _cell_index(cx2, cy2, ncx, ncy)
+            dup = False
+            for q in range(n):
+                if out[q] == c:
+                    dup = True
+            if not dup:
+                out[n] = c
+                n += 1
+    return n
+
+
+@njit(cache=True)
+def rebuild(P, pid, nb_start, nb_j, H, geom):
+    """Sort particles by cell, build the half neighbour list, carry the history over.
+
+    Parameters
+    ----------
+    P : ndarray (NF, N)
+        Particle fields; positions are wrapped into the periodic box here.
+    pid : ndarray (N,) int64
+        Original particle ids, permuted along with ``P``.
+    nb_start, nb_j, H : ndarray
+        The old list (CSR, old particle order) and its history (2, M_old).
+    geom : ndarray
+        Geometry (``GEOM_FIELDS``).
+
+    Returns
+    -------
+    P, pid, nb_start, nb_j, H : the permuted particles and the new list with carried history.
+    """
+    N = P.shape[1]
+    L = geom[G_L]
+    Ly = geom[G_LY]
+    periodic_y = geom[G_PERY] != 0.0
+    skin = geom[G_SKIN]
+    cs = geom[G_CELL]
+    ncx = max(1, int(L / cs))
+    ncy = max(1, int(Ly / cs))
+    wx = L / ncx
+    wy = Ly / ncy
+    ncell = ncx * ncy
+    x = P[IX]
+    y = P[IY]
+    cell = np.empty(N, np.int64)
+    count = np.zeros(ncell + 1, np.int64)
+    for i in range(N):
+        # wrap only here (at rebuilds) as LAMMPS does; minimum image handles the drift between
+        xi = x[i] - L * math.floor(x[i] / L)
+        if xi >= L:  # floor rounding can leave exactly L
+            xi = 0.0
+        x[i] = xi
+        if periodic_y:
+            yi = y[i] - Ly * math.floor(y[i] / Ly)
+            if yi >= Ly:
+                yi = 0.0
+            y[i] = yi
+        cx = min(int(x[i] / wx), ncx - 1)
+        cy = int(y[i] / wy)
+        # particles pressed slightly into a wall still belong to the edge cell
+        cy = min(max(cy, 0), ncy - 1)
+        c = _cell_index(cx, cy, ncx, ncy)
+        cell[i] = c
+        count[c + 1] += 1
+    for c in range(ncell):
+        count[c + 1] += count[c]
+    cell_start = count.copy()
+    perm = np.empty(N, np.int64)  # new index k holds old particle perm[k]
+    fill = count[:-1].copy()
+    for i in range(N):  # stable counting sort: deterministic for a given state
+        c = cell[i]
+        perm[fill[c]] = i
+        fill[c] += 1
+    Pn = np.empty_like(P)
+    for f in range(P.shape[0]):
+        src = P[f]
+        dst = Pn[f]
+        for k in range(N):
+            dst[k] = src[perm[k]]
+    pidn = np.empty_like(pid)
+    celln = np.empty(N, np.int64)
+    for k in range(N):
+        pidn[k] = pid[perm[k]]
+        celln[k] = cell[perm[k]]
+    xn = Pn[IX]
+    yn = Pn[IY]
+    rn = Pn[IR]
+    rmax = 0.0
+    for k in range(N):
+        rmax = max(rmax, rn[k])
+    stencil = np.empty(9, np.int64)
+    # two passes: count then fill, so the list is allocated exactly once
+    new_start = np.zeros(N + 1, np.int64)
+    for pas in range(2):
+        if pas == 1:
+            for i in range(N):
+                new_start[i + 1] += new_start[i]
+            M = new_start[N]
+            new_j = np.empty(M, np.int64)
+            pos = new_start[:-1].copy()
+        else:
+            new_j = np.empty(0, np.int64)
+            pos = np.empty(0, np.int64)
+        for i in range(N):
+            c = celln[i]
+            if ncx <= ncy:
+                cx = c % ncx
+                cy = c // ncx
+            else:
+                cx = c // ncy
+                cy = c % ncy
+            ns = _neighbour_cells(cx, cy, ncx, ncy, periodic_y, stencil)
+            xi = xn[i]
+            yi = yn[i]
+            ri = rn[i]
+            for q in range(ns):
+                c2 = stencil[q]
+                for j in range(cell_start[c2], cell_start[c2 + 1]):
+                    if j <= i:
+                        continue
+                    dx, dy = minimum_image(xi - xn[j], yi - yn[j], L, Ly, periodic_y)
+                    rc = ri + rn[j] + skin
+                    if dx * dx + dy * dy < rc * rc:
+                        if pas == 0:
+                            new_start[i + 1] += 1
+                        else:
+                            new_j[pos[i]] = j
+                            pos[i] += 1
+    # sort each row so the pair order (and so every float sum) depends only on the state
+    for i in range(N):
+        for q in range(new_start[i] + 1, new_start[i + 1]):
+            v = new_j[q]
+            w = q - 1
+            while w >= new_start[i] and new_j[w] > v:
+                new_j[w + 1] = new_j[w]
+                w -= 1
+            new_j[w + 1] = v
+    M = new_start[N]
+    Hn = np.zeros((2, M), np.float64)
+    for a in range(N):
+        oa = perm[a]
+        for k in range(new_start[a], new_start[a + 1]):
+            ob = perm[new_j[k]]
+            if oa < ob:
+                lo = oa
+                hi = ob
+                sign = 1.0
+            else:
+                lo = ob
+                hi = oa
+                sign = -1.0  # stored for the opposite orientation: the displacement flips
+            for ko in range(nb_start[lo], nb_start[lo + 1]):
+                if nb_j[ko] == hi:
+                    Hn[0, k] = sign * H[0, ko]
+                    Hn[1, k] = sign * H[1, ko]
+                    break
+    Pn[IX0, :] = Pn[IX]
+    Pn[IY0, :] = Pn[IY]
+    return Pn, pidn, new_start, new_j, Hn
+
+
+@njit(cache=True)
+def brute_force_pairs(P, geom, cutoff_extra):
+    """All pairs (i < j) closer than r_i + r_j + cutoff_extra, by the O(N^2) double loop (for tests)."""
+    N = P.shape[1]
+    L = geom[G_L]
+    Ly = geom[G_LY]
+    periodic_y = geom[G_PERY] != 0.0
+    out = []
+    for i in range(N):
+        for j in range(i + 1, N):
+            dx = P[IX, i] - P[IX, j]
+            dx -= L * np.round(dx / L)
+            dy = P[IY, i] - P[IY, j]
+            if periodic_y:
+                dy -= Ly * np.round(dy / Ly)
+            rc = P[IR, i] + P[IR, j] + cutoff_extra
+            if dx * dx + dy * dy < rc * rc:
+                out.append((i, j))
+    return out
