@@ -16,6 +16,14 @@ from granflow.dem.layout import IM, IOM, IR, IVX, IVY
 
 
 @njit(cache=True, inline="always")
+def _coulomb(s, fs, vtr, ratio, c):
+    """Coulomb sliding, one tangential component: rescale the spring so that spring + dashpot
+    equals mu |F_n| (``ratio`` = mu |F_n| / |F_t|, c = m_eff gamma_t / k_t); returns the new
+    history and force component."""
+    return ratio * (s + c * vtr) - c * vtr, fs * ratio
+
+
+@njit(cache=True, inline="always")
 def pair_force(dx, dy, rsq, radsum, ri, rj, mi, mj, vr1, vr2, omi, omj, s1, s2,
                 kn, kt, gamman, gammat, xmu, dt, update):
     """Hookean contact with history between two overlapping disks (LAMMPS gran/hooke/history).
@@ -55,13 +63,10 @@ def pair_force(dx, dy, rsq, radsum, ri, rj, mi, mj, vr1, vr2, omi, omj, s1, s2,
     fn = xmu * abs(ccel * r)
     if fs > fn:
         if shrmag != 0.0:
-            # Coulomb: rescale the spring so spring + dashpot equals mu |F_n|
             c = meff * gammat / kt
             ratio = fn / fs
-            s1 = ratio * (s1 + c * vtr1) - c * vtr1
-            s2 = ratio * (s2 + c * vtr2) - c * vtr2
-            fs1 *= ratio
-            fs2 *= ratio
+            s1, fs1 = _coulomb(s1, fs1, vtr1, ratio, c)
+            s2, fs2 = _coulomb(s2, fs2, vtr2, ratio, c)
         else:
             fs1 = 0.0
             fs2 = 0.0
@@ -102,10 +107,7 @@ def wall_contact(P, i, dy, uw, kn, kt, gamman, gammat, xmu, dt, update, hist_row
     fn = xmu * abs(ccel * r)
     if fs > fn:
         if shrmag != 0.0:
-            c = meff * gammat / kt
-            ratio = fn / fs
-            s1 = ratio * (s1 + c * vtr1) - c * vtr1
-            fs1 *= ratio
+            s1, fs1 = _coulomb(s1, fs1, vtr1, fn / fs, meff * gammat / kt)
         else:
             fs1 = 0.0
     P[hist_row, i] = s1

@@ -69,6 +69,15 @@ def drift(P, i, dt):
 
 
 # --------------------------------------------------------------------------- serial
+@njit(cache=True, inline="always")
+def _wall_on(P, i, fx, fy, tq, sum_x, sum_y):
+    """Add a wall's force and torque to particle i; return the sums of the forces on the wall."""
+    P[IFX, i] += fx
+    P[IFY, i] += fy
+    P[ITQ, i] += tq
+    return sum_x - fx, sum_y - fy
+
+
 @njit(cache=True)
 def compute_forces(P, nb_start, nb_j, H, geom, law, update, acc):
     """Contact, wall and gravity forces and torques into P[IFX], P[IFY], P[ITQ].
@@ -119,17 +128,9 @@ def compute_forces(P, nb_start, nb_j, H, geom, law, update, acc):
         for i in range(N):
             t_lo, a, b, c, t_hi, a2, b2, c2 = flat_walls(P, i, geom, law, update)
             if t_lo:
-                fx[i] += a
-                fy[i] += b
-                tq[i] += c
-                fxlo -= a
-                fylo -= b
+                fxlo, fylo = _wall_on(P, i, a, b, c, fxlo, fylo)
             if t_hi:
-                fx[i] += a2
-                fy[i] += b2
-                tq[i] += c2
-                fxhi -= a2
-                fyhi -= b2
+                fxhi, fyhi = _wall_on(P, i, a2, b2, c2, fxhi, fyhi)
         acc[A_FX_LO] += fxlo
         acc[A_FY_LO] += fylo
         acc[A_FX_HI] += fxhi
@@ -231,6 +232,14 @@ def _pairs_threaded(P, nb_start, nb_j, H, PF, rowmax, geom, law):
         rowmax[i] = rmax
 
 
+@njit(cache=True, inline="always")
+def _wall_sum(a, b, c, fx, fy, tq, W, row, i):
+    """A wall's force and torque added to particle i's sums; the force on the wall into W[row:row+2, i]."""
+    W[row, i] = -fx
+    W[row + 1, i] = -fy
+    return a + fx, b + fy, c + tq
+
+
 @njit(cache=True, parallel=True)
 def _gather_kick_drift(P, nb_start, tr_start, tr_k, PF, W, d2, geom, law, opening):
     """Pass 2 of the threaded step, per particle: sum its pairs (own row, then transposed row,
@@ -263,17 +272,9 @@ def _gather_kick_drift(P, nb_start, tr_start, tr_k, PF, W, d2, geom, law, openin
         if walls:
             t_lo, wa, wb, wc, t_hi, wa2, wb2, wc2 = flat_walls(P, i, geom, law, True)
             if t_lo:
-                a += wa
-                b += wb
-                c += wc
-                W[0, i] = -wa
-                W[1, i] = -wb
+                a, b, c = _wall_sum(a, b, c, wa, wb, wc, W, 0, i)
             if t_hi:
-                a += wa2
-                b += wb2
-                c += wc2
-                W[2, i] = -wa2
-                W[3, i] = -wb2
+                a, b, c = _wall_sum(a, b, c, wa2, wb2, wc2, W, 2, i)
         P[IFX, i] = a
         P[IFY, i] = b
         P[ITQ, i] = c
@@ -357,27 +358,20 @@ def run_steps_threaded(P, pid, nb_start, nb_j, H, geom, law, nsteps, acc):
 @njit(cache=True)
 def potential_energy(P, nb_start, nb_j, H, geom, law):
     """Elastic energy stored in the normal and tangential springs [J] (0.5 k delta^2 + 0.5 k_t s^2)."""
-    N = P.shape[1]
-    L = geom[G_L]
-    Ly = geom[G_LY]
-    periodic_y = geom[G_PERY] != 0.0
-    x = P[IX]
-    y = P[IY]
-    rad = P[IR]
     e = 0.0
-    for i in range(N):
+    for i in range(P.shape[1]):
         for k in range(nb_start[i], nb_start[i + 1]):
             j = nb_j[k]
-            dx, dy = minimum_image(x[i] - x[j], y[i] - y[j], L, Ly, periodic_y)
-            r = math.sqrt(dx * dx + dy * dy)
-            d = rad[i] + rad[j] - r
+            dx, dy = minimum_image(P[IX, i] - P[IX, j], P[IY, i] - P[IY, j], geom[G_L], geom[G_LY],
+                                   geom[G_PERY] != 0.0)
+            d = P[IR, i] + P[IR, j] - math.sqrt(dx * dx + dy * dy)
             if d > 0.0:
                 e += 0.5 * law[0] * d * d + 0.5 * law[1] * (H[0, k] ** 2 + H[1, k] ** 2)
         if geom[G_WALLS] != 0.0:
-            dlo = rad[i] - y[i]
+            dlo = P[IR, i] - P[IY, i]
             if dlo > 0.0:
                 e += 0.5 * law[5] * dlo * dlo + 0.5 * law[6] * P[IWLO, i] ** 2
-            dhi = rad[i] - (Ly - y[i])
+            dhi = P[IR, i] - (geom[G_LY] - P[IY, i])
             if dhi > 0.0:
                 e += 0.5 * law[5] * dhi * dhi + 0.5 * law[6] * P[IWHI, i] ** 2
     return e
