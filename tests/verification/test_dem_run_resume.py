@@ -4,8 +4,21 @@ import numpy as np
 
 import granflow
 from granflow.api import case_hash
-from granflow.runs.couette_dem import _make_model
+from granflow.runs.couette_dem import _make_model, series_of, writers
 from granflow.simulation import IterationInterval, Simulation
+
+
+def _run(case, stop=None, folder=None, meta=None, resume=False):
+    """A model and its writers driven to ``stop`` (default: the end), checkpoints in ``folder``."""
+    m = _make_model(case)
+    ws = writers(m, folder)
+    sim = Simulation(m, stop_iteration=m.total_steps if stop is None else stop, checkpoint_dir=folder,
+                     meta=meta or {}, checkpoint_schedule=IterationInterval(10**9), writers=ws)
+    if resume:
+        assert sim.resume()
+        assert 0 < m.iteration < m.total_steps
+    sim.run()
+    return m, series_of(ws[0]), ws[1].accumulator
 
 SMALL = ['run.preset="quick"', "geometry.h_over_d=10", "geometry.L_over_d=10", "geometry.nu=0.65",
          "run.settle_strain=1", "run.average_strain=2", "run.n_bins=5", "run.n_blocks=2",
@@ -18,31 +31,22 @@ def small_case():
 
 def test_dem_runner_resume_bit_identical(tmp_path):
     case = small_case()
-    a = _make_model(case)
-    Simulation(a, stop_iteration=a.total_steps).run()
-
-    b = _make_model(case)
-    half = b.total_steps // 2 + 7  # not on an event boundary
+    a, sa, pa = _run(case)
     meta = {"case_hash": case_hash(case)}
-    Simulation(b, stop_iteration=half, checkpoint_dir=tmp_path, meta=meta,
-               checkpoint_schedule=IterationInterval(10**9)).run()
+    b, _, _ = _run(case, a.total_steps // 2 + 7, tmp_path, meta)   # not on an event boundary
     assert (tmp_path / "checkpoint.npz").exists()
     del b
-    c = _make_model(case)
-    sim = Simulation(c, stop_iteration=c.total_steps, checkpoint_dir=tmp_path, meta=meta,
-                     checkpoint_schedule=IterationInterval(10**9))
-    assert sim.resume()
-    assert 0 < c.iteration < c.total_steps
-    sim.run()
+    c, sc, pc = _run(case, None, tmp_path, meta, resume=True)
 
     assert c.iteration == a.iteration == a.total_steps
     for k in ("P", "H", "nb_j", "pid"):
         assert np.array_equal(getattr(a.system, k), getattr(c.system, k)), k
-    ra, rc = a.profiles.result(), c.profiles.result()
+    ra, rc = pa.result(), pc.result()
     for k in ("area_fraction", "u", "theta", "se_theta"):
         assert np.array_equal(ra[k], rc[k]), k
-    for k in a.series:
-        assert np.array_equal(a.series[k], c.series[k]), k
+    assert sa["time"].size > 3
+    for k in sa:
+        assert np.array_equal(sa[k], sc[k]), k
 
 
 def test_dem_run_outputs(tmp_path):
@@ -96,28 +100,43 @@ def test_dem_develop_phase_switch_and_resume(tmp_path):
     """A softer development phase hands over to the case's stiffness (dt and law switch, clock
     continuous), and a run resumed from a checkpoint in either phase ends bit for bit alike."""
     case = granflow.load_case("cases/couette_dem.toml", DEVELOP)
-    a = _make_model(case)
-    assert a.system.dt > case.to_params().dt  # starts soft
-    Simulation(a, stop_iteration=a.total_steps).run()
+    assert _make_model(case).system.dt > case.to_params().dt  # starts soft
+    a, sa, pa = _run(case)
     assert a.phase == 1 and a.system.dt == case.to_params().dt
-    t = np.asarray(a.series["time"])
-    assert np.all(np.diff(t) > 0)
+    assert np.all(np.diff(sa["time"]) > 0)
     assert a.time == a.average_to_time
     meta = {"case_hash": case_hash(case)}
     for stop in (a.develop_steps // 2 + 3, a.develop_steps + a.main_steps // 3 + 5):
         d = tmp_path / str(stop)
-        b = _make_model(case)
-        Simulation(b, stop_iteration=stop, checkpoint_dir=d, meta=meta,
-                   checkpoint_schedule=IterationInterval(10**9)).run()
-        c = _make_model(case)
-        sim = Simulation(c, stop_iteration=c.total_steps, checkpoint_dir=d, meta=meta,
-                         checkpoint_schedule=IterationInterval(10**9))
-        assert sim.resume()
-        sim.run()
+        _run(case, stop, d, meta)
+        c, sc, pc = _run(case, None, d, meta, resume=True)
         assert c.iteration == a.iteration
         for k in ("P", "H"):
             assert np.array_equal(getattr(a.system, k), getattr(c.system, k)), (stop, k)
-        for k in a.series:
-            assert np.array_equal(a.series[k], c.series[k]), (stop, k)
-        ra, rc = a.profiles.result(), c.profiles.result()
-        assert np.array_equal(ra["theta"], rc["theta"])
+        for k in sa:
+            assert np.array_equal(sa[k], sc[k]), (stop, k)
+        assert np.array_equal(pa.result()["theta"], pc.result()["theta"])
+
+
+def test_dem_checkpoint_holds_state_not_history(tmp_path):
+    """The checkpoint keeps the particles, the neighbour list, the profile sums and the series
+    writer's count: the same keys early and late in a run, every array the same size except the
+    neighbour list (its length follows the packing) and the profile blocks (at most n_blocks of
+    them), while the series grows."""
+    from granflow.io.checkpoint import load_checkpoint
+
+    case = small_case()
+    total = _make_model(case).total_steps
+    sizes, counts = [], []
+    for stop in (total // 4, total - 3):
+        d = tmp_path / str(stop)
+        _run(case, stop, d)
+        state, _ = load_checkpoint(d / "checkpoint.npz")
+        sizes.append({k: np.asarray(v).size for k, v in state.items() if not k.endswith("_count")})
+        counts.append(int(state["writer_series_count"]))
+    assert sizes[0].keys() == sizes[1].keys()
+    varying = {"sys_H", "sys_nb_j", "writer_profiles_blocks"}
+    assert {k: v for k, v in sizes[0].items() if k not in varying} == {k: v for k, v in sizes[1].items() if k not in varying}
+    r = case.run
+    assert sizes[1]["writer_profiles_blocks"] <= r.n_blocks * r.n_bins * 16   # bounded by the case, not the run
+    assert counts[1] > counts[0] > 0

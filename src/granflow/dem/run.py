@@ -4,7 +4,10 @@
 ``ShearCellModel`` follows the protocol of ``granflow.simulation`` (time, iteration, step,
 state/load_state, check, diagnostics, progress_text). Every event (a profile sample, a
 time-series record, the end of a compiled batch) falls on a fixed step number, so a run
-resumed from any checkpoint takes exactly the same steps as an uninterrupted one.
+resumed from any checkpoint takes exactly the same steps as an uninterrupted one. The model
+only says, after each step, whether a record (``pending_series``: the time-series row, with
+the wall forces averaged since the last one) or a profile sample (``sample_due``) falls on it;
+the run's writers (``granflow.runs.couette_dem``) take and keep them.
 """
 from __future__ import annotations
 
@@ -15,7 +18,6 @@ import numpy as np
 
 from granflow.dem import engine as E
 from granflow.dem.cases import ShearCellParams, shear_cell
-from granflow.dem.measure import ProfileAccumulator
 from granflow.dem.system import DEMSystem
 
 __all__ = ["ShearCellModel", "SERIES", "THETA_DEFINITION"]
@@ -80,8 +82,9 @@ class ShearCellModel:
         self.total_steps = self.develop_steps + self.main_steps
         self.series_every = max(1, int(round(series_strain * t_strain / dt)))
         self.batch_steps = int(batch_steps)
-        self.profiles = ProfileAccumulator(params.L, params.h, n_bins, samples_per_block)
-        self.series = {k: [] for k in ("time",) + SERIES}
+        self.n_bins, self.samples_per_block = int(n_bins), int(samples_per_block)
+        self.pending_series = None    # the time-series row of the last step, if one fell on it
+        self.sample_due = False       # a profile sample falls on the last step
         self._problem = None
         self._wall = 0.0
         self._psteps = 0
@@ -153,6 +156,8 @@ class ShearCellModel:
         self.phase = 1
 
     def step(self):
+        self.pending_series = None
+        self.sample_due = False
         if self.phase == 0:
             self._develop_step()
             return
@@ -164,11 +169,11 @@ class ShearCellModel:
         s = sys_.step_count
         if s % self.series_every == 0:
             self._record_series()
-        if s > self.settle_steps and (s - self.settle_steps) % self.sample_every == 0:
-            P = sys_.P
-            self.profiles.sample(P[E.IY], P[E.IVX], P[E.IVY], P[E.IR])
+        self.sample_due = s > self.settle_steps and (s - self.settle_steps) % self.sample_every == 0
 
     def _record_series(self):
+        """The time-series row of this step (``("time",) + SERIES``); the wall forces are the
+        means over the steps since the last row."""
         sys_ = self.system
         acc = sys_.acc
         n = max(acc[E.A_STEPS], 1.0)
@@ -185,8 +190,7 @@ class ShearCellModel:
             "wall_normal_stress_bottom": -acc[E.A_FY_LO] / n / L,
             "max_overlap": acc[E.A_MAXOVL], "rebuilds": acc[E.A_REBUILDS],
         }
-        for k, v in rec.items():
-            self.series[k].append(float(v))
+        self.pending_series = np.array([float(rec[k]) for k in ("time",) + SERIES])
         acc[:] = 0.0
 
     def check(self):
@@ -206,16 +210,14 @@ class ShearCellModel:
 
     def state(self):
         st = {f"sys_{k}": v for k, v in self.system.state_dict().items()}
-        st.update({f"prof_{k}": v for k, v in self.profiles.state_dict().items()})
-        st.update({f"series_{k}": np.array(v, dtype=np.float64) for k, v in self.series.items()})
         st["model_phase"] = np.int64(self.phase)
         st["model_time_offset"] = np.float64(self._time_offset)
         return st
 
     def load_state(self, st):
         self.system = DEMSystem.from_state_dict({k[4:]: v for k, v in st.items() if k.startswith("sys_")})
-        self.profiles.load_state_dict({k[5:]: v for k, v in st.items() if k.startswith("prof_")})
-        self.series = {k: [float(x) for x in np.asarray(st[f"series_{k}"])] for k in self.series}
+        self.pending_series = None
+        self.sample_due = False
         self.phase = int(st["model_phase"])
         self._time_offset = float(st["model_time_offset"])
         self._problem = None

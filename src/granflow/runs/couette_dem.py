@@ -5,11 +5,34 @@ from __future__ import annotations
 
 import numpy as np
 
+from granflow.dem import engine as E
 from granflow.dem.cases import MASS_CONVENTION
+from granflow.dem.measure import ProfileAccumulator
 from granflow.dem.run import SERIES, THETA_DEFINITION, ShearCellModel
 from granflow.runs.base import RunPlan, RunSpec, register_run
+from granflow.runs.writers import AccumulatorWriter, RecordWriter
 
-__all__ = ["plan", "figure", "profiles_dataset"]
+__all__ = ["plan", "figure", "profiles_dataset", "writers", "series_of"]
+
+
+def _sample_profiles(acc: ProfileAccumulator, model: ShearCellModel) -> None:
+    P = model.system.P
+    acc.sample(P[E.IY], P[E.IVX], P[E.IVY], P[E.IR])
+
+
+def writers(model: ShearCellModel, folder=None) -> list:
+    """The time-series writer (rows on the model's record steps, files in ``folder``) and the
+    profile accumulator (samples on the model's sample steps) of a shear-cell run."""
+    p = model.params
+    return [RecordWriter("series", lambda m: m.pending_series, folder=folder, due=lambda m: m.pending_series is not None),
+            AccumulatorWriter("profiles", ProfileAccumulator(p.L, p.h, model.n_bins, model.samples_per_block),
+                              _sample_profiles, lambda m: m.sample_due)]
+
+
+def series_of(writer: RecordWriter) -> dict:
+    """The series writer's rows as a dict of arrays by name (``("time",) + SERIES``)."""
+    rows = writer.array(1 + len(SERIES))
+    return {k: rows[:, c] for c, k in enumerate(("time",) + SERIES)}
 
 
 def profiles_dataset(res, U_w, h, series=None, attrs=None, system=None):
@@ -96,7 +119,7 @@ def figure(ds, path):
     return save_figure(fig, path)
 
 
-def _run_attrs(case, model: ShearCellModel):
+def _run_attrs(case, model: ShearCellModel, series=None):
     p = model.params
     attrs = {}
     quick = case.run.preset == "quick"
@@ -121,7 +144,8 @@ def _run_attrs(case, model: ShearCellModel):
                          if model.develop_params is not None else "none"),
         "wall_velocities": "y = 0 wall at -U_w, y = h wall at +U_w (x direction)",
     })
-    attrs.update(_steady_evidence(model.series, model.average_from_time))
+    if series is not None:
+        attrs.update(_steady_evidence(series, model.average_from_time))
     return attrs
 
 
@@ -152,15 +176,15 @@ def plan(case, options) -> RunPlan:
     from granflow.simulation import WallTimeInterval
 
     model = _make_model(case)
+    ws = writers(model, options.checkpoint_dir)
 
     def result(sim):
-        res = model.profiles.result()
-        series = {k: np.asarray(v) for k, v in model.series.items()}
-        return profiles_dataset(res, model.params.U_w, model.params.h, series, _run_attrs(case, model),
-                                system=model.system)
+        series = series_of(ws[0])
+        return profiles_dataset(ws[1].accumulator.result(), model.params.U_w, model.params.h, series,
+                                _run_attrs(case, model, series), system=model.system)
 
     notes = (_run_attrs(case, model)["preset_note"],) if case.run.preset == "quick" else ()
-    return RunPlan(model=model, stop={"stop_iteration": model.total_steps}, result=result,
+    return RunPlan(model=model, stop={"stop_iteration": model.total_steps}, writers=ws, result=result,
                    cost_line=lambda: _cost_line(model), checkpoint_schedule=WallTimeInterval(case.run.checkpoint_wall_s),
                    description="DEM shear cell", notes=notes)
 

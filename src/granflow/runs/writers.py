@@ -17,7 +17,8 @@ import numpy as np
 
 class RecordWriter:
     """Takes ``record(model)`` (a flat float array of fixed length) whenever the model clock has
-    advanced by ``interval`` [s] since the last record (the first step always records).
+    advanced by ``interval`` [s] since the last record (the first step always records), or
+    whenever ``due(model)`` says so.
 
     Parameters
     ----------
@@ -25,24 +26,33 @@ class RecordWriter:
         Names the records (and their file ``<name>.f64`` in ``folder``).
     record : callable
         ``record(model) -> 1D float array``; its first entry must be the model time [s].
-    interval : float
+    interval : float, optional
         Simulated time between records [s]. A record is due once
         ``time >= last + interval (1 - 1e-9)`` (the relative slack absorbs round-off in sums
         of time steps).
+    due : callable, optional
+        ``due(model) -> bool`` instead of ``interval``: for a model whose records fall on
+        steps of its own choosing.
     folder : path, optional
         Where the records are mirrored; None keeps them in memory only.
     """
 
-    def __init__(self, name: str, record: Callable, interval: float, folder: str | Path | None = None):
+    def __init__(self, name: str, record: Callable, interval: float | None = None, folder: str | Path | None = None,
+                 due: Callable | None = None):
+        if (interval is None) == (due is None):
+            raise ValueError(f"writer {name}: give interval or due, not both or neither")
         self.name = name
         self.record = record
-        self.interval = float(interval)
+        self.interval = None if interval is None else float(interval)
+        self._due = due
         self.path = None if folder is None else Path(folder) / f"{name}.f64"
         self.rows: list[np.ndarray] = []
         self._fh = None
 
     # -- schedule
     def due(self, model) -> bool:
+        if self._due is not None:
+            return bool(self._due(model))
         return not self.rows or model.time >= self.rows[-1][0] + self.interval * (1 - 1e-9)
 
     def write(self, model) -> None:
@@ -99,3 +109,31 @@ class RecordWriter:
         if self._fh is not None:
             self._fh.close()
             self._fh = None
+
+
+class AccumulatorWriter:
+    """Feeds ``sample(accumulator, model)`` into an accumulator (a time average, e.g. the DEM's
+    ``ProfileAccumulator``) whenever ``due(model)``. Its state, the accumulator's sums, is of
+    fixed size and goes into every checkpoint."""
+
+    def __init__(self, name: str, accumulator, sample: Callable, due: Callable):
+        self.name = name
+        self.accumulator = accumulator
+        self.sample = sample
+        self._due = due
+
+    def due(self, model) -> bool:
+        return bool(self._due(model))
+
+    def write(self, model) -> None:
+        self.sample(self.accumulator, model)
+
+    def flush(self) -> None:
+        pass
+
+    def state(self) -> dict:
+        return {f"writer_{self.name}_{k}": v for k, v in self.accumulator.state_dict().items()}
+
+    def load_state(self, state: dict) -> None:
+        prefix = f"writer_{self.name}_"
+        self.accumulator.load_state_dict({k[len(prefix):]: v for k, v in state.items() if k.startswith(prefix)})
