@@ -171,7 +171,7 @@ def parse_dump(text: str):
         bad = ~np.isfinite(block)
         if bad.any():
             r, c = np.argwhere(bad)[0]
-            raise ValueError(f"snapshot at step {step}: line {i + 10 + r}: column {names[c]!r} = {block[r, c]!r}; "
+            raise ValueError(f"snapshot at step {step}: line {i + 10 + r}: column {names[c]!r} = {float(block[r, c])!r}; "
                              f"every value must be finite ({int(bad.any(axis=1).sum())} such rows)")
         snaps.append(DumpSnapshot(step, bounds, {k: block[:, c] for c, k in enumerate(names)}))
         i += 9 + n
