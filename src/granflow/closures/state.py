@@ -24,7 +24,7 @@ UNITS = {"g0": "-", "p_s": "Pa", "mu_s": "Pa s", "mu_b": "Pa s", "kappa_s": "kg/
 class ClosureState(BaseModel):
     """One state and the coefficients; defaults are the bin case of docs/physics.md#bin-case."""
 
-    model_config = ConfigDict(frozen=True, extra="forbid")
+    model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
 
     model: Literal["schaeffer", "srivastava_sundaresan"] = "srivastava_sundaresan"
     eps: float = Field(0.6, ge=0.0, lt=1.0, description="solids volume fraction [-]")
