@@ -1,5 +1,5 @@
 """Benchmark: wall seconds per simulated second of the bin discharge at about 8000 cells, both
-models, beside OpenFOAM's figure for this bin on this machine class. Appends to RESULTS.md.
+models, beside OpenFOAM's figure for this bin on this machine class. Records rows in results.jsonl.
 
     .venv/bin/python benchmarks/bin.py [--t-sim 0.1] [--orifice 0.014]
 
@@ -14,7 +14,7 @@ start-up, which is not representative of a whole run.
 
 The peer's figure, 440-1700 s of wall time per simulated second for OpenFOAM v1912
 twoPhaseEulerFoam on this bin (4000-8000 cells, serial, 41-85 ms per step, and it never
-reached a steady discharge), is QUOTED from NUMERICS.md section 6, not re-run here: OpenFOAM
+reached a steady discharge), is QUOTED (docs/validation.md#openfoam-on-this-bin), not re-run here: OpenFOAM
 is not installed on this machine.
 """
 from __future__ import annotations
@@ -33,7 +33,7 @@ from granflow.io.case import load_case
 HERE = Path(__file__).resolve().parent
 CASES = {"S-S": "cases/bin_ss.toml", "S-R-O": "cases/bin_sro.toml"}
 GRIDS = {"uniform": ["numerics.dy_fine=0.005"], "shipped": []}   # dy_fine = dy: uniform rows
-OPENFOAM = (440.0, 1700.0)  # [s wall per s simulated], NUMERICS.md section 6 (quoted)
+OPENFOAM = (440.0, 1700.0)  # [s wall per s simulated], quoted: docs/validation.md#openfoam-on-this-bin
 
 
 def measure(path, orifice, t_sim, warmup, sets=()):
@@ -63,7 +63,7 @@ def main(argv=None):
     machine = f"{platform.machine()}, nproc {os.cpu_count()}"
     load0 = os.getloadavg()[0]
     cmd = "`.venv/bin/python benchmarks/bin.py " + " ".join(argv if argv is not None else sys.argv[1:]) + "`"
-    lines = []
+    lines, rows = [], []
     grids = list(GRIDS) if args.grid == "both" else [args.grid]
     for grid, (label, path) in ((g, c) for g in grids for c in CASES.items()):
         m, rate, steps, rej, sim, (rate0, steps0, rej0) = measure(path, args.orifice, args.t_sim, args.warmup, GRIDS[grid])
@@ -75,14 +75,24 @@ def main(argv=None):
             f"({steps} steps, {rej} rejected, mean dt {sim / max(steps, 1):.1e} s, W = {m.w_now:.2f} kg/(s m) at "
             f"t = {m.time:.3f} s), {rate0:.0f} s per simulated s over the start-up t = 0-{args.warmup} s "
             f"({steps0} steps, {rej0} rejected); OpenFOAM twoPhaseEulerFoam {lo:.0f}-{hi:.0f} s "
-            f"(QUOTED from NUMERICS.md section 6, not re-run: not installed here; it never reached a plateau), "
+            f"(QUOTED, docs/validation.md#openfoam-on-this-bin, not re-run: not installed here; it never reached a plateau), "
             f"ratio {lo / rate:.2f}-{hi / rate:.2f} (discharge) | {stamp} | {machine} | "
             f"numba assembly (bin_kernels), inner solves to 1e-6, line-preconditioned BiCGSTAB, load average {load0:.1f} -> "
             f"{os.getloadavg()[0]:.1f} | {cmd}")
         print(lines[-1], flush=True)
+        where = f"{label}, {'uniform' if grid == 'uniform' else 'fine-zone (shipped)'} {cells} cells, D_o = {100 * args.orifice:.1f} cm"
+        note = (f"{steps} steps, {rej} rejected, W = {m.w_now:.2f} kg/(s m) at t = {m.time:.3f} s; load average "
+                f"{load0:.1f} -> {os.getloadavg()[0]:.1f}")
+        rows.append(dict(benchmark="bin_discharge", case=f"{where}, discharge t = {args.warmup}-{args.warmup + args.t_sim} s",
+                         figure=round(rate, 1), unit="s wall per simulated s",
+                         peer="OpenFOAM twoPhaseEulerFoam (quoted, not re-run)", peer_figure=list(OPENFOAM), note=note))
+        rows.append(dict(benchmark="bin_discharge", case=f"{where}, start-up t = 0-{args.warmup} s", figure=round(rate0, 1),
+                         unit="s wall per simulated s", note=f"{steps0} steps, {rej0} rejected"))
     if not args.no_append:
-        with open(HERE / "RESULTS.md", "a") as fh:
-            fh.write("\n".join(lines) + "\n")
+        from _record import record
+
+        for row in rows:
+            record(command=cmd.strip("`"), **row)
 
 
 if __name__ == "__main__":

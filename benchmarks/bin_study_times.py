@@ -1,6 +1,6 @@
 """Whole-run cost of the bin discharges of a finished Beverloo (or paper) study: wall seconds per
 simulated second for every run in its cache folder, beside OpenFOAM's figure for this bin on this
-machine class. Appends to RESULTS.md.
+machine class. Records rows in study_times.jsonl (STUDY_TIMES.md).
 
     .venv/bin/python benchmarks/bin_study_times.py results/full/beverloo/runs
 
@@ -10,7 +10,7 @@ its runs side by side on the machine's cores: the figure a user of ``granflow st
 
 The peer's figure, 440-1700 s of wall time per simulated second for OpenFOAM v1912
 twoPhaseEulerFoam on this bin (4000-8000 cells, serial, and it never reached a steady
-discharge), is QUOTED from NUMERICS.md section 6, not re-run: OpenFOAM is not installed here.
+discharge), is QUOTED (docs/validation.md#openfoam-on-this-bin), not re-run: OpenFOAM is not installed here.
 """
 from __future__ import annotations
 
@@ -24,7 +24,7 @@ from pathlib import Path
 from granflow.io.netcdf import read_dataset
 
 HERE = Path(__file__).resolve().parent
-OPENFOAM = (440.0, 1700.0)  # [s wall per s simulated], NUMERICS.md section 6 (quoted)
+OPENFOAM = (440.0, 1700.0)  # [s wall per s simulated], quoted: docs/validation.md#openfoam-on-this-bin
 
 
 def main(argv=None):
@@ -39,7 +39,7 @@ def main(argv=None):
     stamp = dt.datetime.now(dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
     machine = f"{platform.machine()}, nproc {os.cpu_count()}"
     cmd = "`.venv/bin/python benchmarks/bin_study_times.py " + " ".join(argv if argv is not None else sys.argv[1:]) + "`"
-    lines, total = [], 0.0
+    lines, rows, total = [], [], 0.0
     lo, hi = OPENFOAM
     for f in files:
         a = read_dataset(f).attrs
@@ -49,14 +49,23 @@ def main(argv=None):
         lines.append(f"- Bin run {a['case_name']} (whole run, {int(a['cells'])} cells, {float(a['sim_time']):.2f} s simulated, "
                      f"{int(a['steps'])} steps, {int(a['rejected_steps'])} rejected): granflow {wall:.0f} s wall = {rate:.0f} s per "
                      f"simulated s ({rate / float(a['cells']):.4f} per cell), OpenFOAM {lo:.0f}-{hi:.0f} s per simulated s "
-                     f"(QUOTED, NUMERICS.md section 6), ratio {lo / rate:.2f}-{hi / rate:.2f} | {stamp} | {machine} | "
+                     f"(QUOTED, docs/validation.md#openfoam-on-this-bin), ratio {lo / rate:.2f}-{hi / rate:.2f} | {stamp} | {machine} | "
                      f"run side by side with the study's other runs | {cmd}")
+        rows.append(dict(benchmark="bin_study_run", case=f"{a['case_name']}, whole run, {int(a['cells'])} cells, "
+                         f"{float(a['sim_time']):.2f} s simulated", figure=round(rate, 1), unit="s wall per simulated s",
+                         peer="OpenFOAM twoPhaseEulerFoam (quoted, not re-run)", peer_figure=list(OPENFOAM),
+                         note=f"{wall:.0f} s wall; {int(a['steps'])} steps, {int(a['rejected_steps'])} rejected; "
+                              "run side by side with the study's other runs"))
     lines.append(f"- Bin runs of {args.runs}: {len(files)} runs, {total:.0f} s of wall time summed "
                  f"({total / 3600:.2f} core-hours) | {stamp} | {machine} | {cmd}")
+    rows.append(dict(benchmark="bin_study_total", case=f"{len(files)} bin runs of {args.runs}", figure=round(total),
+                     unit="s wall summed", note=f"{total / 3600:.2f} core-hours"))
     print("\n".join(lines))
     if not args.no_append:
-        with open(HERE / "RESULTS.md", "a") as fh:
-            fh.write("\n".join(lines) + "\n")
+        from _record import STUDY_TIMES, record
+
+        for row in rows:
+            record(command=cmd.strip("`"), path=STUDY_TIMES, **row)
     return 0
 
 

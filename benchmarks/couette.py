@@ -1,5 +1,5 @@
 """Benchmark: the steady Couette solve of both shipped cases, beside scipy's solve_bvp on the
-same case, in the same run. Appends one line per model to benchmarks/RESULTS.md.
+same case, in the same run. Records one row per model in benchmarks/results.jsonl (RESULTS.md).
 
     .venv/bin/python benchmarks/couette.py [--repeat 3]
 
@@ -61,7 +61,9 @@ def time_bvp(case, pb, repeat):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--no-append", action="store_true", help="print only, record nothing")
     args = ap.parse_args(argv)
+    rows = []
     lines = []
     total = 0.0
     stamp = dt.datetime.now(dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
@@ -78,10 +80,18 @@ def main(argv=None):
                 f"ratio {theirs / ours:.2f} | {stamp} | {machine} | `.venv/bin/python benchmarks/couette.py`")
         print(line)
         lines.append(line)
+        rows.append(dict(benchmark="couette_steady", case=f"{label}, {case.numerics.n_cells} cells", figure=ours,
+                         unit="s", peer="scipy solve_bvp", peer_figure=theirs,
+                         note=f"solve_bvp {ok}, {res.x.size} nodes, P differs {dp:.1e}; best of {args.repeat}"))
     lines.append(f"Couette steady solve, both models together: granflow {total:.3f} s | {stamp} | {machine}")
     print(lines[-1])
-    with open(HERE / "RESULTS.md", "a") as fh:
-        fh.write("\n".join(lines) + "\n")
+    rows.append(dict(benchmark="couette_steady", case="both models together, 200 cells", figure=total, unit="s"))
+    if not args.no_append:
+        from _record import record
+
+        command = ".venv/bin/python benchmarks/couette.py " + " ".join(argv if argv is not None else sys.argv[1:])
+        for row in rows:
+            record(command=command.strip(), **row)
     return 0
 
 

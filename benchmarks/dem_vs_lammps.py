@@ -8,7 +8,7 @@ times the same number of steps from the same state in granflow (one compiled cal
 LAMMPS (``lmp``, Debian package; pair gran/hooke/history + fix wall/gran, the input
 ``granflow dem export-lammps`` writes), on 1 core each, and on all cores where the machine has
 more than one (LAMMPS: ``mpirun -np N``; granflow: numba threads where its kernel has them).
-Appends one line per cell and core count to benchmarks/RESULTS.md.
+Records one row per cell and core count in benchmarks/results.jsonl (RESULTS.md).
 
 LAMMPS's figure is its "Loop time" (setup and file reading excluded); granflow's is the wall
 time of ``DEMSystem.run`` after a warm-up call (compilation excluded; it is cached on disk).
@@ -107,7 +107,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--steps", type=int, default=100000, help="steps timed on the small cell")
     ap.add_argument("--develop-strain", type=float, default=250.0,
-                    help="strain units of development (DESIGN.md: about 250 to settle)")
+                    help="strain units of development (about 250 to settle, docs/physics.md#couette-case)")
     ap.add_argument("--multi-steps-fraction", type=float, default=0.1,
                     help="fraction of --steps timed on all cores (threads can be slow on a busy machine)")
     ap.add_argument("--repeats", type=int, default=3,
@@ -121,7 +121,7 @@ def main(argv=None):
     big, pbig = tiled(small, p, 4)
     ncores = os.cpu_count() or 1
     core_counts = [1] + ([ncores] if ncores > 1 else [])
-    lines = []
+    lines, rows = [], []
     stamp = (f"{dt.datetime.now(dt.timezone.utc).strftime('%Y-%m-%d %H:%M')} UTC | "
              f"{platform.machine()}, nproc {ncores}")
     command = "python benchmarks/dem_vs_lammps.py " + " ".join(argv if argv is not None else sys.argv[1:])
@@ -140,9 +140,18 @@ def main(argv=None):
             lines.append(f"{line} | {stamp} | {n_steps} steps from the same developed state, paper "
                          f"stiffness, best of {args.repeats}; granflow {how}, LAMMPS "
                          f"{'mpirun -np ' + str(c) if c > 1 else 'lmp serial'} | `{command.strip()}`")
+            rows.append(dict(benchmark="dem_vs_lammps", case=f"{s.n} disks, {c} core{'s' if c > 1 else ''}",
+                             figure=round(g / 1e6, 2), unit="M particle-steps/s", peer="LAMMPS", peer_figure=round(lm / 1e6, 2),
+                             note=f"{n_steps} steps from the same developed state, paper stiffness, best of "
+                                  f"{args.repeats}; granflow {how}, LAMMPS {'mpirun -np ' + str(c) if c > 1 else 'lmp serial'}"))
     if not args.no_append:
-        with RESULTS.open("a") as fh:
-            fh.write("\n".join(lines) + "\n")
+        import sys as _sys
+
+        _sys.path.insert(0, str(ROOT / "benchmarks"))
+        from _record import record
+
+        for row in rows:
+            record(command=command.strip(), **row)
 
 
 if __name__ == "__main__":
