@@ -44,14 +44,20 @@ def data_file(system: DEMSystem, params: ShearCellParams, title="granflow couett
 
 def input_script(params: ShearCellParams, data_name: str, steps: int, dump_every: int = 0,
                  dump_start: int = 0, dump_name: str = "dump.couette_dem", thermo_every: int = 10000,
-                 newton: bool = False) -> str:
+                 newton: bool = False, wall_force_every: int = 0,
+                 wall_force_name: str = "walls.couette_dem") -> str:
     """LAMMPS input running ``steps`` steps of the shear cell from ``data_name``.
 
     With ``dump_every`` > 0 it writes snapshots (id x y vx vy radius omegaz) every
     ``dump_every`` steps after ``dump_start`` steps, for ``granflow dem import-lammps``.
+    With ``wall_force_every`` > 0 it writes to ``wall_force_name`` (``fix ave/time``) the
+    total force of each wall on the particles (fx, fy of the lower wall, then of the upper),
+    averaged over every step of each ``wall_force_every``-step interval (from the walls'
+    ``contacts`` per-atom output; it does not change the dynamics).
     """
     law = params.law
     inertia = "" if params.inertia == "sphere" else " disc"
+    contacts = " contacts" if wall_force_every > 0 else ""
     lines = [
         f"# granflow couette_dem exported for LAMMPS: {params.n_particles} disks, h = {params.h!r} m,",
         f"# L = {params.L!r} m, U_w = {params.U_w!r} m/s, dt = t_c/{params.dt_over_tc:g} = {params.dt!r} s,",
@@ -71,14 +77,21 @@ def input_script(params: ShearCellParams, data_name: str, steps: int, dump_every
         f"pair_style gran/hooke/history {law.k_n!r} {law.k_t!r} {law.gamma_n!r} {law.gamma_t!r} {law.mu!r} 1",
         "pair_coeff * *",
         f"fix wlo all wall/gran hooke/history {law.k_n_w!r} {law.k_t_w!r} {law.gamma_n_w!r} "
-        f"{law.gamma_t_w!r} {law.mu_w!r} 1 yplane 0.0 NULL shear x {-params.U_w!r}",
+        f"{law.gamma_t_w!r} {law.mu_w!r} 1 yplane 0.0 NULL shear x {-params.U_w!r}{contacts}",
         f"fix whi all wall/gran hooke/history {law.k_n_w!r} {law.k_t_w!r} {law.gamma_n_w!r} "
-        f"{law.gamma_t_w!r} {law.mu_w!r} 1 yplane NULL {params.h!r} shear x {params.U_w!r}",
+        f"{law.gamma_t_w!r} {law.mu_w!r} 1 yplane NULL {params.h!r} shear x {params.U_w!r}{contacts}",
         f"fix integrate all nve/sphere{inertia}",
         "fix flat all enforce2d",
         f"timestep {params.dt!r}",
         f"thermo {int(thermo_every)}",
     ]
+    if wall_force_every > 0:
+        # columns 2, 3 of a wall's contacts array: the force of that wall on the particle
+        n = int(wall_force_every)
+        lines += ["compute fwlo all reduce sum f_wlo[2] f_wlo[3]",
+                  "compute fwhi all reduce sum f_whi[2] f_whi[3]",
+                  f"fix wallf all ave/time 1 {n} {n} c_fwlo[1] c_fwlo[2] c_fwhi[1] c_fwhi[2] "
+                  f"file {wall_force_name} format \" %.17g\""]
     if dump_every > 0:
         if dump_start > 0:
             lines.append(f"run {int(dump_start)}")

@@ -1,0 +1,296 @@
+"""Is granflow's DEM statistically the same as LAMMPS's over a long run? (issue 19)
+
+    python benchmarks/dem_equivalence.py [--strain 100] [--seeds 1] [--inertia sphere,disk]
+                                         [--develop-strain 150] [--settle-strain 10] [--no-append]
+
+For each inertia: the paper's shear cell (1528 disks, k/m = 8e10 1/s^2, dt = t_c/50) is
+developed once (``--develop-strain`` units at the quick stiffness, then ``--settle-strain``
+at the paper's; cached under benchmarks/_work/). From that one state (seed 0), or that state
+with a velocity noise of 1e-6 U_w per component (seed k > 0), granflow and LAMMPS (the input
+``granflow.dem.lammps`` exports, ``lmp`` serial) each run ``--strain`` strain units
+(strain = 2 U_w t / h) side by side, one core each. Both start with a zero contact history
+(the data file carries none) and a setup force call without history update.
+
+Both are measured the same way, by the same code, from snapshots at the same steps (full-step
+velocities; LAMMPS's from ``dump custom``): translational and rotational kinetic energy
+(0.5 m v^2 and 0.5 I omega^2 with the run's own I = 2/5 or 1/2 m r^2, in m U_w^2), the area
+fraction, u and Theta profiles (``ProfileAccumulator``: Theta translational, about the bin's
+time-averaged mean), and the wall shear and normal stresses (force on each wall per unit
+length averaged over every step; LAMMPS's from the walls' ``contacts`` output through
+``fix ave/time``). Errors are block standard errors (``--blocks`` blocks, pooled over seeds).
+
+Verdict: a quantity is "equal within errors" when |difference| < 3 combined standard errors;
+the profiles by their number of bins outside 3 errors. Appends one row per inertia to
+benchmarks/RESULTS.md.
+"""
+from __future__ import annotations
+
+import argparse
+import datetime as _dt
+import math
+import os
+import platform
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "src"))
+
+from granflow.dem import engine as E  # noqa: E402
+from granflow.dem.cases import ShearCellParams, quick_preset, shear_cell  # noqa: E402
+from granflow.dem.lammps import data_file, input_script, parse_dump  # noqa: E402
+from granflow.dem.measure import ProfileAccumulator, block_standard_error  # noqa: E402
+from granflow.dem.system import INERTIA_FACTORS, Box, DEMSystem  # noqa: E402
+
+WORK = ROOT / "benchmarks" / "_work"
+RESULTS = ROOT / "benchmarks" / "RESULTS.md"
+SCALARS = ("ke_trans", "ke_rot", "tau_top", "tau_bottom", "sigma_top", "sigma_bottom")
+N_BINS = 40
+
+
+def fresh(p: ShearCellParams, x, y, vx, vy, om) -> DEMSystem:
+    """A system at ``p`` from positions and velocities, zero history (as a LAMMPS read_data)."""
+    box = Box(L=p.L, Ly=p.h, walls=True, periodic_y=False, U_lo=-p.U_w, U_hi=p.U_w)
+    return DEMSystem(x, y, vx, vy, om, 0.5 * p.d, p.mass, box, p.law, p.dt, p.skin_over_d * p.d,
+                     inertia=p.inertia)
+
+
+def developed(p: ShearCellParams, develop_strain: float, settle_strain: float) -> dict:
+    """Fields (by id) of the cell after the development; cached."""
+    cache = WORK / f"equiv_developed_{p.inertia}_{develop_strain:g}_{settle_strain:g}.npz"
+    if cache.exists():
+        with np.load(cache) as f:
+            return {k: f[k] for k in f.files}
+    q = quick_preset(p)
+    s = shear_cell(q)
+    t0 = time.perf_counter()
+    s.run(int(round(develop_strain / q.strain_rate / q.dt)))
+    f = {k: s.field(k) for k in ("x", "y", "vx", "vy", "omega")}
+    stiff = fresh(p, f["x"], f["y"], f["vx"], f["vy"], f["omega"])
+    stiff.run(int(round(settle_strain / p.strain_rate / p.dt)))
+    f = {k: stiff.field(k) for k in ("x", "y", "vx", "vy", "omega")}
+    print(f"[{p.inertia}] developed {develop_strain:g} (quick) + {settle_strain:g} (paper) strain "
+          f"units in {time.perf_counter() - t0:.0f} s", file=sys.stderr, flush=True)
+    WORK.mkdir(parents=True, exist_ok=True)
+    np.savez(cache, **f)
+    return f
+
+
+class Measure:
+    """Snapshots into kinetic energies, profiles and wall stresses, the same for both codes."""
+
+    def __init__(self, p: ShearCellParams, samples_per_block: int):
+        self.p = p
+        self.prof = ProfileAccumulator(p.L, p.h, N_BINS, samples_per_block)
+        self.series = {k: [] for k in SCALARS}
+        self.k_rot = INERTIA_FACTORS[p.inertia]
+
+    def snapshot(self, y, vx, vy, om, r, m, wall_mean):
+        """wall_mean: mean forces of the walls on the particles (fx_lo, fy_lo, fx_hi, fy_hi)
+        over the steps since the last snapshot."""
+        p = self.p
+        unit = p.mass * p.U_w**2
+        self.series["ke_trans"].append(0.5 * np.sum(m * (vx**2 + vy**2)) / unit)
+        self.series["ke_rot"].append(0.5 * np.sum(self.k_rot * m * r**2 * om**2) / unit)
+        fxlo, fylo, fxhi, fyhi = wall_mean
+        # on the walls, per unit length: shear = x force on the wall, normal = outward push
+        self.series["tau_top"].append(-fxhi / p.L)
+        self.series["tau_bottom"].append(-fxlo / p.L)
+        self.series["sigma_top"].append(-fyhi / p.L)
+        self.series["sigma_bottom"].append(fylo / p.L)
+        self.prof.sample(y, vx, vy, r)
+
+
+def run_granflow(state, p, steps, every, meas: Measure):
+    fresh(p, state["x"], state["y"], state["vx"], state["vy"], state["omega"]).run(1)  # compile
+    s = fresh(p, state["x"], state["y"], state["vx"], state["vy"], state["omega"])
+    done = 0
+    t0 = time.perf_counter()
+    while done < steps:
+        n = min(every - done % every, steps - done)
+        s.run(n)
+        done += n
+        if done % every == 0:
+            k = max(s.acc[E.A_STEPS], 1.0)
+            # the accumulator has forces on the walls; minus is on the particles
+            wall = (-s.acc[E.A_FX_LO] / k, -s.acc[E.A_FY_LO] / k,
+                    -s.acc[E.A_FX_HI] / k, -s.acc[E.A_FY_HI] / k)
+            s.acc[:] = 0.0
+            meas.snapshot(s.P[E.IY], s.P[E.IVX], s.P[E.IVY], s.P[E.IOM], s.P[E.IR], s.P[E.IM], wall)
+    return time.perf_counter() - t0
+
+
+def start_lammps(state, p, steps, every, d: Path):
+    d.mkdir(parents=True, exist_ok=True)
+    for f in d.glob("*"):
+        f.unlink()
+    s = fresh(p, state["x"], state["y"], state["vx"], state["vy"], state["omega"])
+    (d / "data.cell").write_text(data_file(s, p))
+    script = input_script(p, "data.cell", steps, dump_every=every, dump_name="dump.cell",
+                          thermo_every=max(1, steps // 20), wall_force_every=every,
+                          wall_force_name="walls.txt")
+    (d / "in.cell").write_text(script)
+    t0 = time.perf_counter()
+    proc = subprocess.Popen(["lmp", "-in", "in.cell", "-log", "log.lammps", "-screen", "none"],
+                            cwd=d)
+    return proc, t0
+
+
+def read_lammps(d: Path, p, every, meas: Measure):
+    walls = np.loadtxt(d / "walls.txt", comments="#", ndmin=2)  # step fxlo fylo fxhi fyhi
+    wall_at = {int(r[0]): r[1:] for r in walls}
+    text = (d / "dump.cell").read_text()
+    for snap in parse_dump(text):
+        if snap.timestep == 0:
+            continue
+        ylo = snap.bounds[1][0]
+        r = snap["radius"]
+        meas.snapshot(snap["y"] - ylo, snap["vx"], snap["vy"], snap["omegaz"], r,
+                      np.full(r.size, p.mass), wall_at[snap.timestep])
+
+
+def summary(meas_list, blocks):
+    """Means and block standard errors, blocks pooled over the seeds' runs."""
+    out = {}
+    for k in SCALARS:
+        bl = []
+        for m in meas_list:
+            v = np.asarray(m.series[k])
+            n = v.size // blocks
+            bl += [v[i * n:(i + 1) * n].mean() for i in range(blocks)]
+        bl = np.asarray(bl)
+        out[k] = (bl.mean(), block_standard_error(bl))
+    B = np.concatenate([np.array(m.prof.blocks) for m in meas_list])
+    acc = meas_list[0].prof
+    full = acc._profiles(B.sum(axis=0))
+    per = np.array([acc._profiles(b) for b in B])
+    se = block_standard_error(per)
+    for c, k in ((0, "nu"), (1, "u"), (3, "theta")):
+        out[f"prof_{k}"] = (full[c], se[c])
+    y = acc.y_centres / meas_list[0].p.h
+    core = np.abs(y - 0.5) < 0.25
+    for c, k in ((0, "core_nu"), (3, "core_theta")):
+        vals = per[:, c, :][:, core].mean(axis=1)
+        out[k] = (full[c][core].mean(), block_standard_error(vals))
+    return out
+
+
+def compare(g, lm, p):
+    lines = []
+    ok = True
+    U2 = p.U_w**2
+    names = {"ke_trans": "KE_trans/(m U_w^2)", "ke_rot": "KE_rot/(m U_w^2)",
+             "tau_top": "tau_top [N/m]", "tau_bottom": "tau_bottom [N/m]",
+             "sigma_top": "sigma_top [N/m]", "sigma_bottom": "sigma_bottom [N/m]",
+             "core_nu": "core nu", "core_theta": "core Theta/U_w^2"}
+    for k in SCALARS + ("core_nu", "core_theta"):
+        (a, sa), (b, sb) = g[k], lm[k]
+        if k == "core_theta":
+            a, sa, b, sb = a / U2, sa / U2, b / U2, sb / U2
+        z = (a - b) / math.hypot(sa, sb) if (sa > 0 or sb > 0) else 0.0
+        ok &= abs(z) < 3.0
+        lines.append(f"{names[k]}: granflow {a:.5g} +- {sa:.2g}, LAMMPS {b:.5g} +- {sb:.2g}, "
+                     f"diff {100 * (a - b) / b:+.2f} %, z {z:+.2f}")
+    for k in ("nu", "u", "theta"):
+        (a, sa), (b, sb) = g[f"prof_{k}"], lm[f"prof_{k}"]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            z = (a - b) / np.hypot(sa, sb)
+        z = z[np.isfinite(z)]
+        n3 = int(np.count_nonzero(np.abs(z) > 3.0))
+        chi = float(np.mean(z**2)) if z.size else float("nan")
+        # 40 bins: P(any |z| > 3) ~ 10 % by chance; more than 2 is a real difference
+        ok &= n3 <= 2
+        lines.append(f"{k} profile: {n3} of {z.size} bins outside 3 errors, mean z^2 {chi:.2f}")
+    return ok, lines
+
+
+def git_commit():
+    try:
+        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True,
+                              text=True, check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--strain", type=float, default=100.0, help="strain units each code runs")
+    ap.add_argument("--seeds", type=int, default=1,
+                    help="runs per code: seed 0 the developed state, k > 0 it plus 1e-6 U_w noise")
+    ap.add_argument("--inertia", default="sphere,disk", help="comma list of sphere, disk")
+    ap.add_argument("--develop-strain", type=float, default=150.0,
+                    help="strain units of development at the quick stiffness")
+    ap.add_argument("--settle-strain", type=float, default=10.0,
+                    help="then strain units at the paper stiffness before the runs")
+    ap.add_argument("--samples", type=int, default=400, help="snapshots per run")
+    ap.add_argument("--blocks", type=int, default=20, help="blocks per run for the errors")
+    ap.add_argument("--no-append", action="store_true", help="print only, do not append to RESULTS.md")
+    args = ap.parse_args(argv)
+    if shutil.which("lmp") is None:
+        sys.exit("LAMMPS not found: apt-get install -y lammps (binary lmp)")
+    if args.samples % args.blocks:
+        sys.exit("--samples must be a multiple of --blocks")
+    command = "python benchmarks/dem_equivalence.py " + " ".join(argv if argv is not None else sys.argv[1:])
+    commit = git_commit()
+    rows = []
+    all_ok = True
+    for inertia in [s.strip() for s in args.inertia.split(",") if s.strip()]:
+        p = ShearCellParams(inertia=inertia)
+        steps_strain = 1.0 / p.strain_rate / p.dt
+        every = max(1, int(round(args.strain * steps_strain / args.samples)))
+        steps = every * args.samples
+        base = developed(p, args.develop_strain, args.settle_strain)
+        per_block = args.samples // args.blocks
+        gm, lm = [], []
+        tg = tl = 0.0
+        for seed in range(args.seeds):
+            st = dict(base)
+            if seed > 0:
+                rng = np.random.default_rng(seed)
+                st["vx"] = st["vx"] + 1e-6 * p.U_w * rng.standard_normal(st["vx"].size)
+                st["vy"] = st["vy"] + 1e-6 * p.U_w * rng.standard_normal(st["vy"].size)
+            d = WORK / f"equiv_lammps_{inertia}_{seed}"
+            proc, t0 = start_lammps(st, p, steps, every, d)
+            g = Measure(p, per_block)
+            tg += run_granflow(st, p, steps, every, g)
+            if proc.wait() != 0:
+                sys.exit(f"LAMMPS failed (see {d / 'log.lammps'})")
+            tl += time.perf_counter() - t0
+            m = Measure(p, per_block)
+            read_lammps(d, p, every, m)
+            gm.append(g)
+            lm.append(m)
+            print(f"[{inertia}] seed {seed}: {steps} steps ({steps / steps_strain:.1f} strain units) each; "
+                  f"granflow KE_t {np.mean(g.series['ke_trans']):.4g}, LAMMPS {np.mean(m.series['ke_trans']):.4g}",
+                  file=sys.stderr, flush=True)
+        gs, ls = summary(gm, args.blocks), summary(lm, args.blocks)
+        ok, lines = compare(gs, ls, p)
+        all_ok &= ok
+        verdict = "EQUAL within errors" if ok else "NOT equal within errors"
+        head = (f"[{inertia} inertia] {args.seeds} seed(s) x {steps / steps_strain:.1f} strain units "
+                f"({steps} steps) per code from one developed state: {verdict}")
+        print(head)
+        for ln in lines:
+            print("  " + ln)
+        print(f"  wall time: granflow {tg:.0f} s, LAMMPS {tl:.0f} s (side by side)")
+        stamp = (f"{_dt.datetime.now(_dt.timezone.utc).strftime('%Y-%m-%d %H:%M')} UTC | "
+                 f"{platform.machine()}, nproc {os.cpu_count()} | git {commit}")
+        rows.append(f"- DEM equivalence, shear cell 1528 disks, paper stiffness, {inertia} inertia: "
+                    f"{verdict} ({args.seeds} seed(s) x {steps / steps_strain:.1f} strain units per code "
+                    f"after {args.develop_strain:g} quick + {args.settle_strain:g} paper-stiffness strain "
+                    f"units of development; block errors, {args.blocks} blocks per run). "
+                    + "; ".join(lines) + f"; wall granflow {tg:.0f} s, LAMMPS {tl:.0f} s side by side"
+                    f" | {stamp} | `{command.strip()}`")
+    if not args.no_append:
+        with RESULTS.open("a") as fh:
+            fh.write("\n".join(rows) + "\n")
+    return 0 if all_ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
