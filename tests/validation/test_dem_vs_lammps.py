@@ -19,9 +19,11 @@ LMP = shutil.which("lmp")
 
 
 @pytest.mark.skipif(LMP is None, reason="LAMMPS (lmp) not installed")
-@pytest.mark.parametrize("preset", ["quick", "paper"])
-def test_dem_same_trajectory_as_lammps(tmp_path, preset):
-    p = ShearCellParams(v0_over_U=0.3, seed=4)
+@pytest.mark.parametrize("preset, inertia", [("quick", "sphere"), ("paper", "sphere"),
+                                             ("paper", "disk")])
+def test_dem_same_trajectory_as_lammps(tmp_path, preset, inertia):
+    """inertia "disk" is granflow's I = m r^2 / 2 against LAMMPS's ``fix nve/sphere disc``."""
+    p = ShearCellParams(v0_over_U=0.3, seed=4, inertia=inertia)
     if preset == "quick":
         p = quick_preset(p)
     steps = 1500
