@@ -44,6 +44,7 @@ def reference_step(x, y, vx, vy, om, rad, mass, S, SW, L, Ly, walls, ulo, uhi, l
     """
     N = x.size
     nslide = 0
+    ncontact = 0
     kn, kt, gn, gt, xmu = law[0], law[1], law[2], law[3], law[4]
     for a in range(N):
         fx[a] = 0.0
@@ -62,6 +63,7 @@ def reference_step(x, y, vx, vy, om, rad, mass, S, SW, L, Ly, walls, ulo, uhi, l
                 S[1, a, b] = 0.0
                 continue
             contact[a, b] = True
+            ncontact += 1
             r = math.sqrt(rsq)
             rinv = 1.0 / r
             rsqinv = 1.0 / rsq
@@ -107,7 +109,7 @@ def reference_step(x, y, vx, vy, om, rad, mass, S, SW, L, Ly, walls, ulo, uhi, l
             fy[b] -= ffy
             tq[b] -= rad[b] * tor3
     if not walls:
-        return nslide
+        return nslide, ncontact
     knw, ktw, gnw, gtw, muw = law[5], law[6], law[7], law[8], law[9]
     for a in range(N):
         for side in range(2):
@@ -148,7 +150,7 @@ def reference_step(x, y, vx, vy, om, rad, mass, S, SW, L, Ly, walls, ulo, uhi, l
             fx[a] += fs1
             fy[a] += dy * ccel
             tq[a] -= rad[a] * (-dy * fs1 * rinv)
-    return nslide
+    return nslide, ncontact
 
 
 @njit(cache=True)
@@ -172,11 +174,48 @@ def engine_history_by_id(P, pid, nb_start, nb_j, H, N):
     return T, listed
 
 
+@njit(cache=True)
+def compare_pairs(pid, nb_start, nb_j, H, S, contact, n_contacts):
+    """Walk the engine's list once (O(M)): returns (overlapping pairs missing from the list,
+    listed pairs out of contact with a non-zero history, pairs listed twice, contacts whose
+    list slot is oriented against the id order, largest |history difference|, largest
+    |reference history| over the contacts)."""
+    found = 0
+    stale = 0
+    twice = 0
+    flipped = 0
+    dmax = 0.0
+    hmax = 0.0
+    N = pid.size
+    seen = np.zeros((N, N), np.bool_) if nb_j.size > 0 else np.zeros((1, 1), np.bool_)
+    for i in range(N):
+        for k in range(nb_start[i], nb_start[i + 1]):
+            a = pid[i]
+            b = pid[nb_j[k]]
+            sign = 1.0
+            if a > b:
+                a, b = b, a
+                sign = -1.0
+            if seen[a, b]:
+                twice += 1
+            seen[a, b] = True
+            if contact[a, b]:
+                found += 1
+                if sign < 0.0:
+                    flipped += 1
+                for c in range(2):
+                    dmax = max(dmax, abs(sign * H[c, k] - S[c, a, b]))
+                    hmax = max(hmax, abs(S[c, a, b]))
+            elif H[0, k] != 0.0 or H[1, k] != 0.0:
+                stale += 1
+    return n_contacts - found, stale, twice, flipped, dmax, hmax
+
+
 class Mismatch(AssertionError):
     pass
 
 
-def check_run(system, steps, rel_tol=1e-7, corrupt_after_rebuild=False, report=None):
+def check_run(system, steps, rel_tol=1e-7, corrupt_after_rebuild=False):
     """Step ``system`` ``steps`` times, comparing the engine with the reference after each step.
 
     Raises ``Mismatch`` at the first step where a contact is missing from the list, a history
@@ -242,33 +281,33 @@ def check_run(system, steps, rel_tol=1e-7, corrupt_after_rebuild=False, report=N
         y[s.pid] = P[E.IY]
         rad = s.field("radius")
         mass = s.field("mass")
-        stats["sliding_contacts"] += reference_step(x, y, vxh, vyh, omh, rad, mass, S, SW, L, Ly, walls, geom[E.G_ULO],
-                       geom[E.G_UHI], law, dt, fx, fy, tq, contact)
-        T, listed = engine_history_by_id(P, s.pid, s.nb_start, s.nb_j, s.H, N)
+        nslide, ncont = reference_step(x, y, vxh, vyh, omh, rad, mass, S, SW, L, Ly, walls,
+                                       geom[E.G_ULO], geom[E.G_UHI], law, dt, fx, fy, tq, contact)
+        stats["sliding_contacts"] += nslide
         where = f"step {s.step_count} ({stats['rebuilds']} rebuilds so far{', one this step' if rebuilt else ''})"
-        missing = np.argwhere(contact & ~listed)
-        if missing.size:
-            raise Mismatch(f"{where}: overlapping pairs (ids) missing from the list: {missing[:5].tolist()}")
-        ca, cb = np.nonzero(contact)
-        stats["pair_contacts"] += ca.size
-        # contacts whose slot in the engine's list is oriented against the id order
-        inv = np.empty(N, np.int64)
-        inv[s.pid] = np.arange(N)
-        stats["flipped_orientation"] += int(np.count_nonzero(inv[ca] > inv[cb]))
-        hs = np.max(np.abs(S[:, ca, cb])) if ca.size else 0.0
-        if ca.size and hs > 0.0:
-            dh = np.max(np.abs(T[:, ca, cb] - S[:, ca, cb])) / hs
-            stats["max_rel_hist"] = max(stats["max_rel_hist"], dh)
-            if dh > rel_tol:
-                k = np.argmax(np.max(np.abs(T[:, ca, cb] - S[:, ca, cb]), axis=0))
-                raise Mismatch(f"{where}: pair history differs by {dh:.3g} (relative to the largest "
-                               f"history {hs:.3g} m), ids {int(ca[k])}-{int(cb[k])}: engine "
-                               f"{T[:, ca[k], cb[k]].tolist()}, reference {S[:, ca[k], cb[k]].tolist()}")
-        # histories of listed pairs not in contact must be zero in the engine as well
-        stale = listed & ~contact & ((T[0] != 0.0) | (T[1] != 0.0))
-        if np.any(stale):
-            raise Mismatch(f"{where}: non-zero history kept for pairs out of contact: "
-                           f"{np.argwhere(stale)[:5].tolist()}")
+        missing, stale, twice, flipped, dmax, hs = compare_pairs(s.pid, s.nb_start, s.nb_j, s.H, S,
+                                                                 contact, ncont)
+        stats["pair_contacts"] += ncont
+        stats["flipped_orientation"] += flipped
+        if twice:
+            raise Mismatch(f"{where}: {twice} pairs listed twice")
+        if missing or stale or (hs > 0.0 and dmax / hs > rel_tol):
+            # describe the first difference with dense tables (slow, only on failure)
+            T, listed = engine_history_by_id(P, s.pid, s.nb_start, s.nb_j, s.H, N)
+            if missing:
+                raise Mismatch(f"{where}: overlapping pairs (ids) missing from the list: "
+                               f"{np.argwhere(contact & ~listed)[:5].tolist()}")
+            if stale:
+                bad = listed & ~contact & ((T[0] != 0.0) | (T[1] != 0.0))
+                raise Mismatch(f"{where}: non-zero history kept for pairs out of contact: "
+                               f"{np.argwhere(bad)[:5].tolist()}")
+            ca, cb = np.nonzero(contact)
+            k = np.argmax(np.max(np.abs(T[:, ca, cb] - S[:, ca, cb]), axis=0))
+            raise Mismatch(f"{where}: pair history differs by {dmax / hs:.3g} (relative to the largest "
+                           f"history {hs:.3g} m), ids {int(ca[k])}-{int(cb[k])}: engine "
+                           f"{T[:, ca[k], cb[k]].tolist()}, reference {S[:, ca[k], cb[k]].tolist()}")
+        if hs > 0.0:
+            stats["max_rel_hist"] = max(stats["max_rel_hist"], dmax / hs)
         ew = np.zeros((2, N))
         ew[0, s.pid] = P[E.IWLO]
         ew[1, s.pid] = P[E.IWHI]
@@ -309,6 +348,7 @@ def check_run(system, steps, rel_tol=1e-7, corrupt_after_rebuild=False, report=N
 def _main(argv=None):
     import argparse
     import time
+    from dataclasses import replace
 
     from granflow.dem.cases import ShearCellParams, quick_preset, shear_cell
     from granflow.dem.system import DEMSystem
@@ -320,15 +360,26 @@ def _main(argv=None):
                     help="strain units developed first at the quick stiffness (unchecked)")
     ap.add_argument("--inertia", default="disk", choices=("sphere", "disk"))
     ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--state", default=None,
+                    help="start from this .npz of fields x, y, vx, vy, omega by id (e.g. the "
+                         "developed state benchmarks/dem_equivalence.py caches) instead")
     args = ap.parse_args(argv)
     p = ShearCellParams(inertia=args.inertia)
-    q = quick_preset(p)
-    s = shear_cell(q)
     t0 = time.perf_counter()
-    s.run(int(args.develop_strain / q.strain_rate / q.dt))
-    stiff = DEMSystem(s.field("x"), s.field("y"), s.field("vx"), s.field("vy"), s.field("omega"),
-                      0.5 * p.d, p.mass, s.box, p.law, p.dt, p.skin_over_d * p.d, inertia=p.inertia)
-    stiff.run(20000)  # let the overlaps relax to the stiff contacts
+    if args.state:
+        with np.load(args.state) as f:
+            s = {k: f[k] for k in ("x", "y", "vx", "vy", "omega")}
+        field = s.__getitem__
+        box = shear_cell(replace(p, nu=0.01)).box
+    else:
+        q = quick_preset(p)
+        sq = shear_cell(q)
+        sq.run(int(args.develop_strain / q.strain_rate / q.dt))
+        field = sq.field
+        box = sq.box
+    stiff = DEMSystem(field("x"), field("y"), field("vx"), field("vy"), field("omega"),
+                      0.5 * p.d, p.mass, box, p.law, p.dt, p.skin_over_d * p.d, inertia=p.inertia)
+    stiff.run(20000)  # let the overlaps relax to the stiff contacts (and the history build up)
     stiff.threads = args.threads
     print(f"developed in {time.perf_counter() - t0:.0f} s; checking {args.steps} steps", flush=True)
     t0 = time.perf_counter()
