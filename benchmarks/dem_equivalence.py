@@ -237,7 +237,6 @@ def main(argv=None):
         sys.exit("--samples must be a multiple of --blocks")
     command = "python benchmarks/dem_equivalence.py " + " ".join(argv if argv is not None else sys.argv[1:])
     commit = git_commit()
-    rows = []
     all_ok = True
     for inertia in [s.strip() for s in args.inertia.split(",") if s.strip()]:
         p = ShearCellParams(inertia=inertia)
@@ -268,6 +267,10 @@ def main(argv=None):
             print(f"[{inertia}] seed {seed}: {steps} steps ({steps / steps_strain:.1f} strain units) each; "
                   f"granflow KE_t {np.mean(g.series['ke_trans']):.4g}, LAMMPS {np.mean(m.series['ke_trans']):.4g}",
                   file=sys.stderr, flush=True)
+        # the raw series of every run, for a closer look afterwards
+        np.savez(WORK / f"equiv_series_{inertia}.npz",
+                 **{f"granflow_{k}_{i}": np.asarray(m.series[k]) for i, m in enumerate(gm) for k in SCALARS},
+                 **{f"lammps_{k}_{i}": np.asarray(m.series[k]) for i, m in enumerate(lm) for k in SCALARS})
         gs, ls = summary(gm, args.blocks), summary(lm, args.blocks)
         ok, lines = compare(gs, ls, p)
         all_ok &= ok
@@ -277,18 +280,18 @@ def main(argv=None):
         print(head)
         for ln in lines:
             print("  " + ln)
-        print(f"  wall time: granflow {tg:.0f} s, LAMMPS {tl:.0f} s (side by side)")
+        print(f"  wall time: granflow {tg:.0f} s, LAMMPS {tl:.0f} s (side by side)", flush=True)
         stamp = (f"{_dt.datetime.now(_dt.timezone.utc).strftime('%Y-%m-%d %H:%M')} UTC | "
                  f"{platform.machine()}, nproc {os.cpu_count()} | git {commit}")
-        rows.append(f"- DEM equivalence, shear cell 1528 disks, paper stiffness, {inertia} inertia: "
+        row = (f"- DEM equivalence, shear cell 1528 disks, paper stiffness, {inertia} inertia: "
                     f"{verdict} ({args.seeds} seed(s) x {steps / steps_strain:.1f} strain units per code "
                     f"after {args.develop_strain:g} quick + {args.settle_strain:g} paper-stiffness strain "
                     f"units of development; block errors, {args.blocks} blocks per run). "
                     + "; ".join(lines) + f"; wall granflow {tg:.0f} s, LAMMPS {tl:.0f} s side by side"
                     f" | {stamp} | `{command.strip()}`")
-    if not args.no_append:
-        with RESULTS.open("a") as fh:
-            fh.write("\n".join(rows) + "\n")
+        if not args.no_append:  # row by row, so a stopped run keeps the finished inertias
+            with RESULTS.open("a") as fh:
+                fh.write(row + "\n")
     return 0 if all_ok else 1
 
 
