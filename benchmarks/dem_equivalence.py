@@ -62,7 +62,8 @@ def fresh(p: ShearCellParams, x, y, vx, vy, om) -> DEMSystem:
 
 def developed(p: ShearCellParams, develop_strain: float, settle_strain: float) -> dict:
     """Fields (by id) of the cell after the development; cached."""
-    cache = WORK / f"equiv_developed_{p.inertia}_{develop_strain:g}_{settle_strain:g}.npz"
+    cache = WORK / (f"equiv_developed_{p.inertia}_{develop_strain:g}_{settle_strain:g}"
+                    f"{'' if p.k_n_over_m == ShearCellParams().k_n_over_m else '_quick'}.npz")
     if cache.exists():
         with np.load(cache) as f:
             return {k: f[k] for k in f.files}
@@ -74,7 +75,7 @@ def developed(p: ShearCellParams, develop_strain: float, settle_strain: float) -
     stiff = fresh(p, f["x"], f["y"], f["vx"], f["vy"], f["omega"])
     stiff.run(int(round(settle_strain / p.strain_rate / p.dt)))
     f = {k: stiff.field(k) for k in ("x", "y", "vx", "vy", "omega")}
-    print(f"[{p.inertia}] developed {develop_strain:g} (quick) + {settle_strain:g} (paper) strain "
+    print(f"[{p.inertia}] developed {develop_strain:g} (quick) + {settle_strain:g} (run stiffness) strain "
           f"units in {time.perf_counter() - t0:.0f} s", file=sys.stderr, flush=True)
     WORK.mkdir(parents=True, exist_ok=True)
     np.savez(cache, **f)
@@ -227,6 +228,9 @@ def main(argv=None):
                     help="strain units of development at the quick stiffness")
     ap.add_argument("--settle-strain", type=float, default=10.0,
                     help="then strain units at the paper stiffness before the runs")
+    ap.add_argument("--quick", action="store_true",
+                    help="run the comparison at the quick stiffness k/m = 1e3 (U_w/d)^2 (9x fewer "
+                         "steps per strain unit) instead of the paper's")
     ap.add_argument("--samples", type=int, default=400, help="snapshots per run")
     ap.add_argument("--blocks", type=int, default=20, help="blocks per run for the errors")
     ap.add_argument("--no-append", action="store_true", help="print only, do not append to RESULTS.md")
@@ -240,6 +244,10 @@ def main(argv=None):
     all_ok = True
     for inertia in [s.strip() for s in args.inertia.split(",") if s.strip()]:
         p = ShearCellParams(inertia=inertia)
+        if args.quick:
+            p = quick_preset(p)
+        stiff_txt = (f"quick stiffness k/m = {p.k_n_over_m:.3g} 1/s^2" if args.quick else
+                     f"paper stiffness k/m = {p.k_n_over_m:.3g} 1/s^2")
         steps_strain = 1.0 / p.strain_rate / p.dt
         every = max(1, int(round(args.strain * steps_strain / args.samples)))
         steps = every * args.samples
@@ -253,7 +261,7 @@ def main(argv=None):
                 rng = np.random.default_rng(seed)
                 st["vx"] = st["vx"] + 1e-6 * p.U_w * rng.standard_normal(st["vx"].size)
                 st["vy"] = st["vy"] + 1e-6 * p.U_w * rng.standard_normal(st["vy"].size)
-            d = WORK / f"equiv_lammps_{inertia}_{seed}"
+            d = WORK / f"equiv_lammps_{inertia}_{seed}{'_quick' if args.quick else ''}"
             proc, t0 = start_lammps(st, p, steps, every, d)
             g = Measure(p, per_block)
             tg += run_granflow(st, p, steps, every, g)
@@ -268,14 +276,14 @@ def main(argv=None):
                   f"granflow KE_t {np.mean(g.series['ke_trans']):.4g}, LAMMPS {np.mean(m.series['ke_trans']):.4g}",
                   file=sys.stderr, flush=True)
         # the raw series of every run, for a closer look afterwards
-        np.savez(WORK / f"equiv_series_{inertia}.npz",
+        np.savez(WORK / f"equiv_series_{inertia}{'_quick' if args.quick else ''}.npz",
                  **{f"granflow_{k}_{i}": np.asarray(m.series[k]) for i, m in enumerate(gm) for k in SCALARS},
                  **{f"lammps_{k}_{i}": np.asarray(m.series[k]) for i, m in enumerate(lm) for k in SCALARS})
         gs, ls = summary(gm, args.blocks), summary(lm, args.blocks)
         ok, lines = compare(gs, ls, p)
         all_ok &= ok
         verdict = "EQUAL within errors" if ok else "NOT equal within errors"
-        head = (f"[{inertia} inertia] {args.seeds} seed(s) x {steps / steps_strain:.1f} strain units "
+        head = (f"[{inertia} inertia, {stiff_txt}] {args.seeds} seed(s) x {steps / steps_strain:.1f} strain units "
                 f"({steps} steps) per code from one developed state: {verdict}")
         print(head)
         for ln in lines:
@@ -283,9 +291,9 @@ def main(argv=None):
         print(f"  wall time: granflow {tg:.0f} s, LAMMPS {tl:.0f} s (side by side)", flush=True)
         stamp = (f"{_dt.datetime.now(_dt.timezone.utc).strftime('%Y-%m-%d %H:%M')} UTC | "
                  f"{platform.machine()}, nproc {os.cpu_count()} | git {commit}")
-        row = (f"- DEM equivalence, shear cell 1528 disks, paper stiffness, {inertia} inertia: "
+        row = (f"- DEM equivalence, shear cell 1528 disks, {stiff_txt}, {inertia} inertia: "
                     f"{verdict} ({args.seeds} seed(s) x {steps / steps_strain:.1f} strain units per code "
-                    f"after {args.develop_strain:g} quick + {args.settle_strain:g} paper-stiffness strain "
+                    f"after {args.develop_strain:g} quick + {args.settle_strain:g} run-stiffness strain "
                     f"units of development; block errors, {args.blocks} blocks per run). "
                     + "; ".join(lines) + f"; wall granflow {tg:.0f} s, LAMMPS {tl:.0f} s side by side"
                     f" | {stamp} | `{command.strip()}`")
