@@ -1,7 +1,13 @@
 """Is granflow's DEM statistically the same as LAMMPS's over a long run? (issue 19)
 
     python benchmarks/dem_equivalence.py [--strain 100] [--seeds 1] [--inertia sphere,disk]
-                                         [--develop-strain 150] [--settle-strain 10] [--no-append]
+                                         [--develop-strain 150] [--settle-strain 10] [--quick]
+                                         [--no-append]
+
+Smoke run (a minute): ``--strain 0.2 --samples 20 --blocks 4 --develop-strain 1
+--settle-strain 0.1 --no-append --inertia disk`` (the two codes then still share one trajectory,
+so every difference is ~0). ``--quick`` compares at the quick stiffness 1e3 (U_w/d)^2 instead
+(9x fewer steps per strain unit, the same code paths).
 
 For each inertia: the paper's shear cell (1528 disks, k/m = 8e10 1/s^2, dt = t_c/50) is
 developed once (``--develop-strain`` units at the quick stiffness, then ``--settle-strain``
