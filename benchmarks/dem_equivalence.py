@@ -161,33 +161,66 @@ def read_lammps(d: Path, p, every, meas: Measure):
                       np.full(r.size, p.mass), wall_at[snap.timestep])
 
 
-def summary(meas_list, blocks):
-    """Means and block standard errors, blocks pooled over the seeds' runs."""
+def _block_means(v, nb):
+    v = np.asarray(v)
+    n = v.size // nb
+    return np.array([v[i * n:(i + 1) * n].mean() for i in range(nb)])
+
+
+def summary(series_list, block_list, acc, h, blocks):
+    """Means and errors from runs (series dicts, profile block arrays), pooled over runs.
+
+    The error is the larger of the block standard errors with ``blocks`` blocks per run and
+    with a quarter as many (4 times longer blocks): the flow has slow, long-lived states and
+    the short-block error alone underestimates (it grows with the block length)."""
     out = {}
+    coarse = blocks // 4 if blocks // 4 >= 2 else blocks
     for k in SCALARS:
-        bl = []
-        for m in meas_list:
-            v = np.asarray(m.series[k])
-            n = v.size // blocks
-            bl += [v[i * n:(i + 1) * n].mean() for i in range(blocks)]
-        bl = np.asarray(bl)
-        out[k] = (bl.mean(), block_standard_error(bl))
-    B = np.concatenate([np.array(m.prof.blocks) for m in meas_list])
-    acc = meas_list[0].prof
+        fine = np.concatenate([_block_means(s[k], blocks) for s in series_list])
+        big = np.concatenate([_block_means(s[k], coarse) for s in series_list])
+        out[k] = (fine.mean(), max(block_standard_error(fine), block_standard_error(big)))
+    B = np.concatenate([np.asarray(b) for b in block_list])
     full = acc._profiles(B.sum(axis=0))
+    # the same pooling for the profile blocks (each run's blocks merged by fours)
+    merged = np.concatenate([np.asarray(b)[: (len(b) // (blocks // coarse)) * (blocks // coarse)]
+                             .reshape(coarse, blocks // coarse, *np.asarray(b).shape[1:]).sum(axis=1)
+                             for b in block_list])
     per = np.array([acc._profiles(b) for b in B])
-    se = block_standard_error(per)
+    per_big = np.array([acc._profiles(b) for b in merged])
+    se = np.maximum(block_standard_error(per), block_standard_error(per_big))
     for c, k in ((0, "nu"), (1, "u"), (3, "theta")):
         out[f"prof_{k}"] = (full[c], se[c])
-    y = acc.y_centres / meas_list[0].p.h
+    y = acc.y_centres / h
     core = np.abs(y - 0.5) < 0.25
     for c, k in ((0, "core_nu"), (3, "core_theta")):
         vals = per[:, c, :][:, core].mean(axis=1)
-        out[k] = (full[c][core].mean(), block_standard_error(vals))
+        vals_big = per_big[:, c, :][:, core].mean(axis=1)
+        out[k] = (full[c][core].mean(), max(block_standard_error(vals), block_standard_error(vals_big)))
     return out
 
 
-def compare(g, lm, p):
+def halves(series_list, block_list, acc, h, blocks):
+    """Summaries of the first and second half of each run (the control: a code against itself)."""
+    hb = blocks // 2
+    first = summary([{k: np.asarray(s[k])[: len(s[k]) // 2] for k in SCALARS} for s in series_list],
+                    [np.asarray(b)[:hb] for b in block_list], acc, h, hb)
+    second = summary([{k: np.asarray(s[k])[len(s[k]) // 2:] for k in SCALARS} for s in series_list],
+                     [np.asarray(b)[hb:2 * hb] for b in block_list], acc, h, hb)
+    return first, second
+
+
+def _z_profiles(a_sum, b_sum, k):
+    (a, sa), (b, sb) = a_sum[f"prof_{k}"], b_sum[f"prof_{k}"]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        z = (a - b) / np.hypot(sa, sb)
+    z = z[np.isfinite(z)]
+    return int(np.count_nonzero(np.abs(z) > 3.0)), (float(np.mean(z**2)) if z.size else float("nan")), z.size
+
+
+def compare(g, lm, p, controls=None):
+    """Lines of the comparison and the verdict. ``controls``: {"granflow": (first, second),
+    "LAMMPS": (first, second)} half-run summaries: a profile that differs between the codes
+    by no more than each code's own halves differ from each other is not a code difference."""
     lines = []
     ok = True
     U2 = p.U_w**2
@@ -204,15 +237,18 @@ def compare(g, lm, p):
         lines.append(f"{names[k]}: granflow {a:.5g} +- {sa:.2g}, LAMMPS {b:.5g} +- {sb:.2g}, "
                      f"diff {100 * (a - b) / b:+.2f} %, z {z:+.2f}")
     for k in ("nu", "u", "theta"):
-        (a, sa), (b, sb) = g[f"prof_{k}"], lm[f"prof_{k}"]
-        with np.errstate(invalid="ignore", divide="ignore"):
-            z = (a - b) / np.hypot(sa, sb)
-        z = z[np.isfinite(z)]
-        n3 = int(np.count_nonzero(np.abs(z) > 3.0))
-        chi = float(np.mean(z**2)) if z.size else float("nan")
-        # 40 bins: P(any |z| > 3) ~ 10 % by chance; more than 2 is a real difference
-        ok &= n3 <= 2
-        lines.append(f"{k} profile: {n3} of {z.size} bins outside 3 errors, mean z^2 {chi:.2f}")
+        n3, chi, nz = _z_profiles(g, lm, k)
+        text = f"{k} profile: {n3} of {nz} bins outside 3 errors, mean z^2 {chi:.2f}"
+        # 40 bins: P(any |z| > 3) ~ 10 % by chance; more than 2 is a difference ...
+        this_ok = n3 <= 2
+        if controls:
+            own = {c: _z_profiles(h1, h2, k) for c, (h1, h2) in controls.items()}
+            text += " (control, each code's first against second half: " + ", ".join(
+                f"{c} {v[0]} bins, mean z^2 {v[1]:.2f}" for c, v in own.items()) + ")"
+            # ... unless each code differs from itself at least as much
+            this_ok |= chi <= min(v[1] for v in own.values())
+        ok &= this_ok
+        lines.append(text)
     return ok, lines
 
 
@@ -240,6 +276,9 @@ def main(argv=None):
     ap.add_argument("--samples", type=int, default=400, help="snapshots per run")
     ap.add_argument("--blocks", type=int, default=20, help="blocks per run for the errors")
     ap.add_argument("--no-append", action="store_true", help="print only, do not append to RESULTS.md")
+    ap.add_argument("--reanalyse", action="store_true",
+                    help="no runs: redo the comparison from the series and profile blocks a "
+                         "previous run saved (benchmarks/_work/equiv_series_*.npz)")
     args = ap.parse_args(argv)
     if shutil.which("lmp") is None:
         sys.exit("LAMMPS not found: apt-get install -y lammps (binary lmp)")
@@ -257,11 +296,21 @@ def main(argv=None):
         steps_strain = 1.0 / p.strain_rate / p.dt
         every = max(1, int(round(args.strain * steps_strain / args.samples)))
         steps = every * args.samples
-        base = developed(p, args.develop_strain, args.settle_strain)
         per_block = args.samples // args.blocks
+        saved = WORK / f"equiv_series_{inertia}{'_quick' if args.quick else ''}.npz"
+        if args.reanalyse:
+            with np.load(saved) as f:
+                runs = {c: ([{k: f[f"{tag}_{k}_{i}"] for k in SCALARS} for i in range(args.seeds)],
+                            [f[f"{tag}_profile_blocks_{i}"] for i in range(args.seeds)])
+                        for c, tag in (("granflow", "granflow"), ("LAMMPS", "lammps"))}
+            steps = int(len(runs["granflow"][0][0]["ke_trans"])) * every
+            tg = tl = float("nan")
+        else:
+            runs = None
+            tg = tl = 0.0
+        base = None if args.reanalyse else developed(p, args.develop_strain, args.settle_strain)
         gm, lm = [], []
-        tg = tl = 0.0
-        for seed in range(args.seeds):
+        for seed in range(0 if args.reanalyse else args.seeds):
             st = dict(base)
             if seed > 0:
                 rng = np.random.default_rng(seed)
@@ -281,12 +330,20 @@ def main(argv=None):
             print(f"[{inertia}] seed {seed}: {steps} steps ({steps / steps_strain:.1f} strain units) each; "
                   f"granflow KE_t {np.mean(g.series['ke_trans']):.4g}, LAMMPS {np.mean(m.series['ke_trans']):.4g}",
                   file=sys.stderr, flush=True)
-        # the raw series of every run, for a closer look afterwards
-        np.savez(WORK / f"equiv_series_{inertia}{'_quick' if args.quick else ''}.npz",
-                 **{f"granflow_{k}_{i}": np.asarray(m.series[k]) for i, m in enumerate(gm) for k in SCALARS},
-                 **{f"lammps_{k}_{i}": np.asarray(m.series[k]) for i, m in enumerate(lm) for k in SCALARS})
-        gs, ls = summary(gm, args.blocks), summary(lm, args.blocks)
-        ok, lines = compare(gs, ls, p)
+        if runs is None:
+            # the raw series of every run, for a closer look afterwards (and --reanalyse)
+            np.savez(saved,
+                     **{f"granflow_{k}_{i}": np.asarray(m.series[k]) for i, m in enumerate(gm) for k in SCALARS},
+                     **{f"lammps_{k}_{i}": np.asarray(m.series[k]) for i, m in enumerate(lm) for k in SCALARS},
+                     **{f"granflow_profile_blocks_{i}": np.array(m.prof.blocks) for i, m in enumerate(gm)},
+                     **{f"lammps_profile_blocks_{i}": np.array(m.prof.blocks) for i, m in enumerate(lm)})
+            runs = {"granflow": ([m.series for m in gm], [m.prof.blocks for m in gm]),
+                    "LAMMPS": ([m.series for m in lm], [m.prof.blocks for m in lm])}
+        acc, h = Measure(p, per_block).prof, p.h
+        gs = summary(*runs["granflow"], acc, h, args.blocks)
+        ls = summary(*runs["LAMMPS"], acc, h, args.blocks)
+        controls = {c: halves(*r, acc, h, args.blocks) for c, r in runs.items()}
+        ok, lines = compare(gs, ls, p, controls)
         all_ok &= ok
         verdict = "EQUAL within errors" if ok else "NOT equal within errors"
         head = (f"[{inertia} inertia, {stiff_txt}] {args.seeds} seed(s) x {steps / steps_strain:.1f} strain units "
@@ -300,7 +357,8 @@ def main(argv=None):
         row = (f"- DEM equivalence, shear cell 1528 disks, {stiff_txt}, {inertia} inertia: "
                     f"{verdict} ({args.seeds} seed(s) x {steps / steps_strain:.1f} strain units per code "
                     f"after {args.develop_strain:g} quick + {args.settle_strain:g} run-stiffness strain "
-                    f"units of development; block errors, {args.blocks} blocks per run). "
+                    f"units of development; errors: the larger of {args.blocks} and {max(2, args.blocks // 4)} "
+                    f"blocks per run{'; REANALYSIS of the saved series and profile blocks' if args.reanalyse else ''}). "
                     + "; ".join(lines) + f"; wall granflow {tg:.0f} s, LAMMPS {tl:.0f} s side by side"
                     f" | {stamp} | `{command.strip()}`")
         if not args.no_append:  # row by row, so a stopped run keeps the finished inertias
