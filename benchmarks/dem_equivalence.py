@@ -351,7 +351,9 @@ def main(argv=None):
         print(head)
         for ln in lines:
             print("  " + ln)
-        print(f"  wall time: granflow {tg:.0f} s, LAMMPS {tl:.0f} s (side by side)", flush=True)
+        wall = ("reanalysis: see the run's own row" if args.reanalyse else
+                f"granflow {tg:.0f} s, LAMMPS {tl:.0f} s side by side")
+        print(f"  wall time: {wall}", flush=True)
         stamp = (f"{_dt.datetime.now(_dt.timezone.utc).strftime('%Y-%m-%d %H:%M')} UTC | "
                  f"{platform.machine()}, nproc {os.cpu_count()} | git {commit}")
         row = (f"- DEM equivalence, shear cell 1528 disks, {stiff_txt}, {inertia} inertia: "
@@ -359,7 +361,7 @@ def main(argv=None):
                     f"after {args.develop_strain:g} quick + {args.settle_strain:g} run-stiffness strain "
                     f"units of development; errors: the larger of {args.blocks} and {max(2, args.blocks // 4)} "
                     f"blocks per run{'; REANALYSIS of the saved series and profile blocks' if args.reanalyse else ''}). "
-                    + "; ".join(lines) + f"; wall granflow {tg:.0f} s, LAMMPS {tl:.0f} s side by side"
+                    + "; ".join(lines) + f"; wall time: {wall}"
                     f" | {stamp} | `{command.strip()}`")
         if not args.no_append:  # row by row, so a stopped run keeps the finished inertias
             with RESULTS.open("a") as fh:
