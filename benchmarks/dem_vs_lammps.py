@@ -73,7 +73,7 @@ def tiled(s: DEMSystem, p: ShearCellParams, nx: int) -> tuple[DEMSystem, ShearCe
     box = Box(L=nx * L, Ly=s.box.Ly, walls=True, U_lo=s.box.U_lo, U_hi=s.box.U_hi)
     big = DEMSystem(x, rep["y"], rep["vx"], rep["vy"], rep["omega"], 0.5 * p.d, p.mass, box, p.law,
                     p.dt, p.skin_over_d * p.d, inertia=p.inertia)
-    return big, replace(p, L_over_d=nx * p.L_over_d)
+    return big, replace(p, L=nx * L)
 
 
 def time_granflow(s: DEMSystem, steps: int, threads: int) -> float:

@@ -188,6 +188,10 @@ def _cmd_study(args) -> int:
     grids = _grids(args)
     if args.cap is not None and not args.cap > 0.0:
         raise InputError(f"--cap {args.cap!r}: must be a viscosity cap above 0 [Pa s]")
+    if args.study in ("couette", "paper"):
+        from granflow.studies.couette import study_cases
+
+        study_cases(args.preset)  # the cases load and describe one cell: checked before anything is written
     out = Path(args.output)
     for part in {"couette": ["couette"], "beverloo": ["beverloo"], "paper": ["couette", "beverloo"]}[args.study]:
         check_output_dir(out / part / "runs", "-o", args.output)

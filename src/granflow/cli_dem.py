@@ -4,16 +4,29 @@
   (same contact law, walls, time step and initial state), dumping snapshots over the case's
   averaging window.
 - ``granflow dem import-lammps DUMP... [-o OUT]``: LAMMPS dumps to the same profile NetCDF as
-  ``granflow run`` writes (area fraction, u, theta and their block standard errors).
+  ``granflow run`` writes (eps_s, the area fraction of the disks, u, theta and their block
+  standard errors ``se_<name>``).
 """
 from __future__ import annotations
 
+import argparse
 from pathlib import Path
 
 from granflow.errors import InputError
 from granflow.io.numbers import finite_float
 
 __all__ = ["add_dem_commands"]
+
+
+class _Renamed(argparse.Action):
+    """A flag of an earlier version: refused, naming the flag that replaced it."""
+
+    def __init__(self, option_strings, dest, new="", **kwargs):
+        self.new = new
+        super().__init__(option_strings, dest, help=argparse.SUPPRESS, **kwargs)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        raise InputError(f"{option_string}: renamed; use {self.new}")
 
 
 def add_dem_commands(subparsers) -> None:
@@ -34,7 +47,8 @@ def add_dem_commands(subparsers) -> None:
     i.add_argument("-o", "--output", default="lammps_profiles.nc", help="NetCDF file to write")
     i.add_argument("--n-bins", type=int, default=40, help="bins across the gap (default 40)")
     i.add_argument("--blocks", type=int, default=10, help="blocks for the standard errors (default 10)")
-    i.add_argument("--U-w", dest="U_w", type=finite_float, default=10.0, help="wall speed [m/s] for u/U_w (default 10)")
+    i.add_argument("--u-w", dest="u_w", type=finite_float, default=10.0, help="wall speed [m/s] for u/u_w (default 10)")
+    i.add_argument("--U-w", action=_Renamed, nargs="?", dest="renamed_u_w", new="--u-w (wall speed [m/s])")
     i.add_argument("--skip", type=int, default=0, help="snapshots to drop at the start (not yet steady)")
     i.set_defaults(func=_cmd_import)
 
@@ -90,8 +104,8 @@ def _cmd_import(args) -> int:
         raise InputError(f"--blocks {args.blocks}: must be at least 2")
     if args.skip < 0:
         raise InputError(f"--skip {args.skip}: must be 0 or more (snapshots dropped at the start)")
-    if not args.U_w > 0.0:
-        raise InputError(f"--U-w {args.U_w!r}: must be a wall speed above 0 [m/s]")
+    if not args.u_w > 0.0:
+        raise InputError(f"--u-w {args.u_w!r}: must be a wall speed above 0 [m/s]")
     check_output_file(args.output, "-o")
     snaps = []
     for name in args.dumps:
@@ -122,15 +136,15 @@ def _cmd_import(args) -> int:
         radius = s["radius"] if "radius" in s.columns else 0.5 * s["diameter"]
         acc.sample(s["y"] - ylo, s["vx"], s["vy"], radius)
     attrs = {"source": "LAMMPS dumps", "dumps": " ".join(args.dumps), "first_timestep": snaps[0].timestep,
-             "last_timestep": snaps[per_block * args.blocks - 1].timestep, "U_w": args.U_w,
+             "last_timestep": snaps[per_block * args.blocks - 1].timestep, "u_w": args.u_w,
              "h": yhi - ylo, "L": xhi - xlo, "n_particles": int(len(snaps[0]["y"])),
              "mass_convention": MASS_CONVENTION + " (as in the input granflow exports)",
              "granflow_version": __version__, "git_commit": git_commit(),
              "preset_note": "imported from LAMMPS dumps"}
     result = acc.result()
     # (u and theta are NaN in a bin no particle visited; the area fraction is always a number)
-    if not np.all(np.isfinite(result["area_fraction"])):
-        raise InputError("dumps: the area fraction profile is not finite; nothing written")
-    ds = profiles_dataset(result, args.U_w, yhi - ylo, None, attrs)
+    if not np.all(np.isfinite(result["eps_s"])):
+        raise InputError("dumps: the solids (area) fraction profile eps_s is not finite; nothing written")
+    ds = profiles_dataset(result, args.u_w, yhi - ylo, None, attrs)
     print(write_dataset(ds, args.output))
     return 0

@@ -9,7 +9,8 @@ from granflow.errors import InputError
 
 def test_dem_case_file_is_the_paper_cell():
     p = granflow.load_case("cases/couette_dem.toml").to_params()
-    assert p.n_particles == 1528                 # nu = 0.75 in 40 d x 40 d
+    assert p.n_particles == 1528                 # eps_mean = 0.75 in 40 d x 40 d
+    assert (p.h, p.L, p.eps_mean, p.u_w) == (0.4, 0.4, 0.75, 10.0)
     assert p.mass == pytest.approx(1.0e-3)       # 1 g: sphere mass of d = 1 cm, rho_s = 6000/pi
     assert p.law.k_n == pytest.approx(8.0e7)     # k/m = 8e10 1/s^2 times 1 g
     assert p.stiffness_number == pytest.approx(8.0e4)
@@ -27,7 +28,9 @@ def test_dem_case_quick_preset_keeps_stiffness_number():
 
 
 @pytest.mark.parametrize("override, field", [
-    ("geometry.nu=0.95", "geometry.nu"),
+    ("geometry.eps_mean=0.95", "geometry.eps_mean"),
+    ("geometry.h=0.03", "geometry.h"),
+    ("geometry.L=0.03", "geometry.L"),
     ("contact.e_w=1.5", "contact.e_w"),
     ("run.quick_stiffness=10", "run.quick_stiffness"),
     ("contact.k_t=1.0", "contact.k_t"),

@@ -9,8 +9,8 @@ from granflow.dem.lammps import dump_text, parse_dump
 from granflow.dem.measure import ProfileAccumulator
 from granflow.io.netcdf import read_dataset
 
-SMALL = ["--set", 'run.preset="quick"', "--set", "geometry.h_over_d=10", "--set",
-         "geometry.L_over_d=10", "--set", "geometry.nu=0.65"]
+SMALL = ["--set", 'run.preset="quick"', "--set", "geometry.h=0.1", "--set",
+         "geometry.L=0.1", "--set", "geometry.eps_mean=0.65"]
 
 
 def test_dem_export_lammps_writes_input_and_data(tmp_path):
@@ -20,7 +20,7 @@ def test_dem_export_lammps_writes_input_and_data(tmp_path):
     assert "pair_style gran/hooke/history" in script and "wall/gran hooke/history" in script
     assert "shear x -10.0" in script and "shear x 10.0" in script
     assert "sphere mass" in script
-    p = quick_preset(ShearCellParams(h_over_d=10, L_over_d=10, nu=0.65))
+    p = quick_preset(ShearCellParams(h=0.1, L=0.1, eps_mean=0.65))
     assert f"{p.n_particles} atoms" in data
     # the law in the script is the case's: k_n = (k/m) m and gamma_n from e with m_eff = m/2
     assert repr(p.law.gamma_n) in script and repr(p.law.gamma_n_w) in script
@@ -28,13 +28,13 @@ def test_dem_export_lammps_writes_input_and_data(tmp_path):
 
 def test_dem_export_lammps_bad_case_exits_2(tmp_path, capsys):
     assert main(["dem", "export-lammps", "cases/couette_dem.toml", str(tmp_path), "--set",
-                 "geometry.nu=2"]) == 2
-    assert "geometry.nu" in capsys.readouterr().err
+                 "geometry.eps_mean=2"]) == 2
+    assert "geometry.eps_mean" in capsys.readouterr().err
     assert not (tmp_path / "in.couette_dem").exists()
 
 
 def test_dem_import_lammps_matches_granflow_measurement(tmp_path):
-    p = quick_preset(ShearCellParams(h_over_d=10, L_over_d=10, nu=0.65, seed=3))
+    p = quick_preset(ShearCellParams(h=0.1, L=0.1, eps_mean=0.65, seed=3))
     s = shear_cell(p)
     acc = ProfileAccumulator(p.L, p.h, 8, 3)
     paths = []
@@ -49,7 +49,7 @@ def test_dem_import_lammps_matches_granflow_measurement(tmp_path):
     assert main(["dem", "import-lammps", *paths, "-o", str(out), "--n-bins", "8", "--blocks", "2"]) == 0
     ds = read_dataset(out)
     ref = acc.result()
-    for k in ("area_fraction", "u", "theta", "se_u"):
+    for k in ("eps_s", "u", "theta", "se_u"):
         np.testing.assert_allclose(ds[k].values, ref[k], rtol=1e-12, atol=1e-15)
     np.testing.assert_allclose(ds["y_over_h"].values, ref["y"] / p.h, rtol=1e-12)
 

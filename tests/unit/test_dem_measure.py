@@ -50,7 +50,7 @@ def test_dem_profiles_and_theta_about_local_mean():
     np.testing.assert_allclose(res["u"], [1.0, -2.0], atol=0.01)
     np.testing.assert_allclose(res["theta"], [0.5 * (0.01 + 0.04), 0.5 * (0.09 + 0.01)], rtol=0.05)
     # area: n disks of area pi r^2 per strip of area 0.5
-    np.testing.assert_allclose(res["area_fraction"], n * math.pi * 1e-6 / 0.5, rtol=1e-12)
+    np.testing.assert_allclose(res["eps_s"], n * math.pi * 1e-6 / 0.5, rtol=1e-12)
     assert np.all(res["se_u"] > 0) and np.all(res["se_u"] < 0.01)
 
 

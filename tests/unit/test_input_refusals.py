@@ -33,7 +33,7 @@ def _refused(capsys, argv, *needles):
 @pytest.mark.parametrize("case, key", [
     ("bin_ss", "output.t_end"), ("bin_ss", "geometry.width"), ("bin_ss", "numerics.dx"),
     ("bin_ss", "particles.d"), ("bin_ss", "particles.rho_s"), ("bin_sro", "frictional.mu_f_max"),
-    ("couette_ss", "geometry.u_w"), ("couette_dem", "geometry.U_w"), ("couette_dem", "run.average_strain"),
+    ("couette_ss", "geometry.u_w"), ("couette_dem", "geometry.u_w"), ("couette_dem", "run.average_strain"),
 ])
 @pytest.mark.parametrize("value", ["inf", "-inf", "nan", "+inf"])
 def test_non_finite_values_refused(tmp_path, capsys, case, key, value):
@@ -145,7 +145,7 @@ def test_unreachable_scheduler(tmp_path, capsys):
 @pytest.fixture(scope="module")
 def dumps(tmp_path_factory):
     d = tmp_path_factory.mktemp("dumps")
-    p = quick_preset(ShearCellParams(h_over_d=10, L_over_d=10, nu=0.65, seed=3))
+    p = quick_preset(ShearCellParams(h=0.1, L=0.1, eps_mean=0.65, seed=3))
     s = shear_cell(p)
     paths = []
     for k in range(4):
@@ -194,7 +194,7 @@ def test_nan_row_in_a_good_dump_refused(tmp_path, capsys, dumps):
 
 @pytest.mark.parametrize("flags, needle", [
     (["--skip", "-10"], "--skip"), (["--skip", "4"], "--skip"), (["--skip", "3"], "--blocks"),
-    (["--U-w", "0"], "--U-w"), (["--U-w", "nan"], "--U-w"), (["--U-w", "-10"], "--U-w"), (["--U-w", "inf"], "--U-w"),
+    (["--u-w", "0"], "--u-w"), (["--u-w", "nan"], "--u-w"), (["--u-w", "-10"], "--u-w"), (["--u-w", "inf"], "--u-w"),
     (["--n-bins", "0"], "--n-bins"), (["--blocks", "1"], "--blocks"),
 ])
 def test_import_lammps_bad_numbers(tmp_path, capsys, dumps, flags, needle):
@@ -205,11 +205,11 @@ def test_import_lammps_bad_numbers(tmp_path, capsys, dumps, flags, needle):
 
 def test_import_lammps_good_numbers_still_work(tmp_path, dumps):
     out = tmp_path / "p.nc"
-    assert main(["dem", "import-lammps", *dumps, "-o", str(out), "--blocks", "2", "--skip", "2", "--U-w", "10"]) == 0
+    assert main(["dem", "import-lammps", *dumps, "-o", str(out), "--blocks", "2", "--skip", "2", "--u-w", "10"]) == 0
     from granflow.io.netcdf import read_dataset
 
     ds = read_dataset(out)
-    assert np.all(np.isfinite(ds["area_fraction"].values)) and ds.attrs["U_w"] == 10.0
+    assert np.all(np.isfinite(ds["eps_s"].values)) and ds.attrs["u_w"] == 10.0
 
 
 # --------------------------------------------------------------------------- item 9: impossible physics

@@ -16,19 +16,19 @@ def test_dem_shear_cell_quick_trends():
                                                           "run.average_strain=150", "run.n_bins=20",
                                                           "run.n_blocks=10"])
     ds = granflow.run(case)
-    nu, u, th = ds["area_fraction"].values, ds["u"].values, ds["theta"].values
+    eps, u, th = ds["eps_s"].values, ds["u"].values, ds["theta"].values
     se_u = ds["se_u"].values
-    n = nu.size
+    n = eps.size
     centre = slice(n // 2 - 2, n // 2 + 2)
     # mean area fraction is the case's (exact strip areas)
-    assert abs(nu.mean() - 0.75) < 2e-3
+    assert abs(eps.mean() - 0.75) < 2e-3
     # dilute at the walls, dense in the centre (the paper's reading of fig 4)
-    assert nu[0] < nu[centre].mean() - 0.1 and nu[-1] < nu[centre].mean() - 0.1
+    assert eps[0] < eps[centre].mean() - 0.1 and eps[-1] < eps[centre].mean() - 0.1
     # Theta highest next to the walls
     assert th[0] > 3 * th[centre].mean() and th[-1] > 3 * th[centre].mean()
     # u antisymmetric, u(y) = -u(h - y) (the case is symmetric under a half turn, see
-    # test_dem_symmetry), within 4 block standard errors plus 2 % of U_w: the bed as a whole may
-    # drift a little (a 750-strain quick run had a mean of -0.01 U_w)
+    # test_dem_symmetry), within 4 block standard errors plus 2 % of u_w: the bed as a whole may
+    # drift a little (a 750-strain quick run had a mean of -0.01 u_w)
     tol = 4 * np.hypot(se_u, se_u[::-1]) + 0.02 * 10.0
     assert np.all(np.abs(u + u[::-1]) < tol)
     assert np.all(np.diff(u) > 0)

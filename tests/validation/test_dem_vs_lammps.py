@@ -21,7 +21,7 @@ LMP = shutil.which("lmp")
 @pytest.mark.skipif(LMP is None, reason="LAMMPS (lmp) not installed")
 @pytest.mark.parametrize("preset", ["quick", "paper"])
 def test_dem_same_trajectory_as_lammps(tmp_path, preset):
-    p = ShearCellParams(v0_over_U=0.3, seed=4)
+    p = ShearCellParams(v0_over_u_w=0.3, seed=4)
     if preset == "quick":
         p = quick_preset(p)
     steps = 1500
@@ -45,6 +45,6 @@ def test_dem_same_trajectory_as_lammps(tmp_path, preset):
     assert s.acc[E.A_MAXOVL] > 1e-4
     assert np.max(np.abs(dx)) < 1e-9 * p.d
     assert np.max(np.abs(y - last["y"])) < 1e-9 * p.d
-    assert np.max(np.abs(vx - last["vx"])) < 1e-7 * p.U_w
-    assert np.max(np.abs(vy - last["vy"])) < 1e-7 * p.U_w
-    assert np.max(np.abs(s.field("omega")[ids] - last["omegaz"])) < 1e-7 * p.U_w / p.d
+    assert np.max(np.abs(vx - last["vx"])) < 1e-7 * p.u_w
+    assert np.max(np.abs(vy - last["vy"])) < 1e-7 * p.u_w
+    assert np.max(np.abs(s.field("omega")[ids] - last["omegaz"])) < 1e-7 * p.u_w / p.d

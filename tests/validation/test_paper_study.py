@@ -79,12 +79,12 @@ def test_couette_numbers_come_from_the_result_files(report):
     dem = read_dataset(next(p for p in runs if p.name.startswith("couette_dem-")))
     ss = read_dataset(next(p for p in runs if p.name.startswith("couette-couette_ss-")))
     bins = cs.continuum_on_bins(ss, dem)
-    expected = np.sqrt(np.mean((bins["area_fraction"] - dem["area_fraction"].values) ** 2))
+    expected = np.sqrt(np.mean((bins["eps_s"] - dem["eps_s"].values) ** 2))
     with open(report.parent / "couette" / "couette.csv") as fh:
         rows = list(csv.DictReader(fh))
-    row = next(r for r in rows if r["model"] == "S-S" and r["field"] == "area_fraction" and r["region"] == "gap")
+    row = next(r for r in rows if r["model"] == "S-S" and r["field"] == "eps_s" and r["region"] == "gap")
     assert float(row["rms"]) == pytest.approx(expected, rel=1e-12)
-    assert f"| S-S | area_fraction | gap | {expected:.3g} |" in report.read_text()
+    assert f"| S-S | eps_s | gap | {expected:.3g} |" in report.read_text()
 
 
 def test_specularity_fit_in_report(report):

@@ -36,7 +36,7 @@ def test_routes_agree(solutions, model):
 
 @pytest.mark.parametrize("model", sorted(CASES))
 def test_mass_is_exact_and_profiles_symmetric(solutions, model):
-    """Trapezoidal mass equals eps_mean h to round-off; walls at -U_w and +U_w make eps and
+    """Trapezoidal mass equals eps_mean h to round-off; walls at -u_w and +u_w make eps and
     Theta even and u odd about the mid-plane."""
     pb, ev = solutions[(model, "newton")]
     assert abs(np.dot(pb.vol, ev.eps) / pb.h - pb.eps_mean) < 1e-14

@@ -96,7 +96,7 @@ def test_dem_threaded_kernel_matches_serial():
 
     from granflow.dem.cases import ShearCellParams, quick_preset, shear_cell
 
-    p = quick_preset(ShearCellParams(h_over_d=12.0, L_over_d=12.0, nu=0.7, seed=2))
+    p = quick_preset(ShearCellParams(h=0.12, L=0.12, eps_mean=0.7, seed=2))
     runs = []
     for threads in (1, min(2, numba.config.NUMBA_NUM_THREADS), min(2, numba.config.NUMBA_NUM_THREADS)):
         s = shear_cell(p)

@@ -6,7 +6,7 @@ from granflow.dem.cases import ShearCellParams, quick_preset, shear_cell
 
 
 def small_cell():
-    p = quick_preset(ShearCellParams(h_over_d=10.0, L_over_d=10.0, nu=0.65, seed=5))
+    p = quick_preset(ShearCellParams(h=0.1, L=0.1, eps_mean=0.65, seed=5))
     return shear_cell(p)
 
 

@@ -7,7 +7,7 @@ from granflow.api import case_hash
 from granflow.runs.couette_dem import _make_model
 from granflow.simulation import IterationInterval, Simulation
 
-SMALL = ['run.preset="quick"', "geometry.h_over_d=10", "geometry.L_over_d=10", "geometry.nu=0.65",
+SMALL = ['run.preset="quick"', "geometry.h=0.1", "geometry.L=0.1", "geometry.eps_mean=0.65",
          "run.settle_strain=1", "run.average_strain=2", "run.n_bins=5", "run.n_blocks=2",
          "run.samples_per_block=3", "run.series_strain=0.5", "numerics.batch_steps=300"]
 
@@ -39,7 +39,7 @@ def test_dem_runner_resume_bit_identical(tmp_path):
     for k in ("P", "H", "nb_j", "pid"):
         assert np.array_equal(getattr(a.system, k), getattr(c.system, k)), k
     ra, rc = a.profiles.result(), c.profiles.result()
-    for k in ("area_fraction", "u", "theta", "se_theta"):
+    for k in ("eps_s", "u", "theta", "se_theta"):
         assert np.array_equal(ra[k], rc[k]), k
     for k in a.series:
         assert np.array_equal(a.series[k], c.series[k]), k
@@ -48,7 +48,7 @@ def test_dem_runner_resume_bit_identical(tmp_path):
 def test_dem_run_outputs(tmp_path):
     """granflow.run on the small quick cell: the profile variables and the preset's note."""
     ds = granflow.run(small_case())
-    for k in ("area_fraction", "u", "theta", "se_area_fraction", "se_u", "se_theta",
+    for k in ("eps_s", "u", "theta", "se_eps_s", "se_u", "se_theta", "u_over_u_w", "theta_over_u_w2",
               "kinetic_energy", "wall_shear_stress_top"):
         assert k in ds
     assert ds["y_over_h"].size == 5
@@ -59,9 +59,11 @@ def test_dem_run_outputs(tmp_path):
     # exact strip areas partition every disk, so the bin average is N pi r^2 / (L h) up to the
     # slivers of disks pressed into the walls (overlaps ~1 % of d)
     p = small_case().to_params()
-    nu_mean = p.n_particles * np.pi * (0.5 * p.d) ** 2 / (p.L * p.h)
-    assert abs(float(ds["area_fraction"].mean()) - nu_mean) < 1e-4
-    # u antisymmetric in sign at the two walls (walls move at -U_w, +U_w)
+    eps_mean = p.n_particles * np.pi * (0.5 * p.d) ** 2 / (p.L * p.h)
+    assert abs(float(ds["eps_s"].mean()) - eps_mean) < 1e-4
+    assert "area fraction of the disks" in ds["eps_s"].attrs["long_name"]
+    assert ds.attrs["u_w"] == 10.0 and ds.attrs["h"] == 0.1 and ds.attrs["eps_mean"] == 0.65
+    # u antisymmetric in sign at the two walls (walls move at -u_w, +u_w)
     assert ds["u"].values[0] < 0 < ds["u"].values[-1]
 
 
@@ -87,7 +89,7 @@ def test_dem_nan_stops_the_run_with_last_good_state(tmp_path):
     assert (tmp_path / "last_good.npz").exists()
 
 
-DEVELOP = ["geometry.h_over_d=10", "geometry.L_over_d=10", "geometry.nu=0.65",
+DEVELOP = ["geometry.h=0.1", "geometry.L=0.1", "geometry.eps_mean=0.65",
            "run.develop_strain=0.3", "run.settle_strain=0.1", "run.average_strain=0.1", "run.n_bins=5",
            "run.n_blocks=2", "run.samples_per_block=3", "run.series_strain=0.05", "numerics.batch_steps=3000"]
 

@@ -21,14 +21,15 @@ MASS_CONVENTION = ("particle mass m = pi d^3 rho_s / 6 (sphere mass, as MFIX's 2
                    "1 g for d = 1 cm and rho_s = 6000/pi kg/m^3); k_n = (k_n/m) m")
 
 
-def stiffness_number(k_over_m, U_w, d):
-    """k / (m (U_w/d)^2) [-]: the only way the stiffness enters the scaled profiles."""
-    return k_over_m / (U_w / d) ** 2
+def stiffness_number(k_over_m, u_w, d):
+    """k / (m (u_w/d)^2) [-]: the only way the stiffness enters the scaled profiles."""
+    return k_over_m / (u_w / d) ** 2
 
 
 @dataclass(frozen=True)
 class ShearCellParams:
-    """The shear cell of the paper's fig 3-4 (defaults are the paper's values, SI).
+    """The shear cell of the paper's fig 3-4 (defaults are the paper's values, SI), named as
+    the case's ``geometry`` block (``granflow.io.case_couette_cell``).
 
     Parameters
     ----------
@@ -36,12 +37,12 @@ class ShearCellParams:
         Particle diameter [m].
     rho_s : float
         Material density [kg/m^3]; mass convention ``MASS_CONVENTION``.
-    h_over_d, L_over_d : float
-        Gap (wall to wall) and periodic length in diameters.
-    nu : float
-        Mean area fraction [-] (sets the number of disks, rounded).
-    U_w : float
-        Wall speed [m/s]: the walls y = 0 and y = h move at -U_w and +U_w along x.
+    h, L : float
+        Gap (wall to wall) and periodic length [m].
+    eps_mean : float
+        Mean solids (area) fraction of the disks [-] (sets the number of disks, rounded).
+    u_w : float
+        Wall speed [m/s]: the walls y = 0 and y = h move at -u_w and +u_w along x.
     k_n_over_m, k_t_over_m : float
         Spring stiffness per particle mass [1/s^2].
     e, e_w : float
@@ -54,18 +55,18 @@ class ShearCellParams:
         Neighbour skin in diameters.
     inertia : {"sphere", "disk"}
         Moment of inertia convention (sphere 2/5 m r^2 by default, consistent with the mass).
-    v0_over_U : float
-        Initial random velocity scale, fraction of U_w (Gaussian per component, seeded).
+    v0_over_u_w : float
+        Initial random velocity scale, fraction of u_w (Gaussian per component, seeded).
     seed : int
         Seed of the initial state (lattice vacancies and velocities).
     """
 
     d: float = 0.01
     rho_s: float = 6000.0 / math.pi
-    h_over_d: float = 40.0
-    L_over_d: float = 40.0
-    nu: float = 0.75
-    U_w: float = 10.0
+    h: float = 0.4
+    L: float = 0.4
+    eps_mean: float = 0.75
+    u_w: float = 10.0
     k_n_over_m: float = 8.0e10
     k_t_over_m: float = 8.0e10
     e: float = 0.8
@@ -75,17 +76,16 @@ class ShearCellParams:
     dt_over_tc: float = 50.0
     skin_over_d: float = 0.1
     inertia: str = "sphere"
-    v0_over_U: float = 0.1
+    v0_over_u_w: float = 0.1
     seed: int = 1
 
     def __post_init__(self):
         # (value, low, high, low inclusive): each message names the field, value and range
         checks = {
             "d": (0.0, math.inf, False), "rho_s": (0.0, math.inf, False),
-            "h_over_d": (2.0, math.inf, False), "L_over_d": (2.0, math.inf, False),
-            "nu": (0.0, 0.85, False), "k_n_over_m": (0.0, math.inf, False),
+            "eps_mean": (0.0, 0.85, False), "k_n_over_m": (0.0, math.inf, False),
             "k_t_over_m": (0.0, math.inf, False), "dt_over_tc": (1.0, math.inf, False),
-            "skin_over_d": (0.0, 1.0, False), "v0_over_U": (0.0, math.inf, True),
+            "skin_over_d": (0.0, 1.0, False), "v0_over_u_w": (0.0, math.inf, True),
             "mu": (0.0, math.inf, True), "mu_w": (0.0, math.inf, True),
         }
         for name, (lo, hi, lo_in) in checks.items():
@@ -94,8 +94,12 @@ class ShearCellParams:
             if not ok:
                 raise ValueError(f"{name} = {v!r} outside the allowed range "
                                  f"{'[' if lo_in else '('}{lo}, {hi})")
-        if not math.isfinite(self.U_w):
-            raise ValueError(f"U_w = {self.U_w!r} outside the allowed range (-inf, inf)")
+        for name in ("h", "L"):  # more than 2 diameters (checked after d)
+            v = getattr(self, name)
+            if not (2.0 * self.d < v < math.inf):
+                raise ValueError(f"{name} = {v!r} outside the allowed range (2 d = {2.0 * self.d!r}, inf)")
+        if not math.isfinite(self.u_w):
+            raise ValueError(f"u_w = {self.u_w!r} outside the allowed range (-inf, inf)")
         for name in ("e", "e_w"):
             v = getattr(self, name)
             if not (0.0 < v <= 1.0):
@@ -110,17 +114,9 @@ class ShearCellParams:
         return math.pi * self.d**3 * self.rho_s / 6.0
 
     @property
-    def h(self):
-        return self.h_over_d * self.d
-
-    @property
-    def L(self):
-        return self.L_over_d * self.d
-
-    @property
     def n_particles(self):
-        """Number of disks giving mean area fraction nu in L x h."""
-        return int(round(self.nu * self.L * self.h / (math.pi * 0.25 * self.d**2)))
+        """Number of disks giving mean area fraction eps_mean in L x h."""
+        return int(round(self.eps_mean * self.L * self.h / (math.pi * 0.25 * self.d**2)))
 
     @property
     def law(self) -> HookeHistory:
@@ -138,12 +134,12 @@ class ShearCellParams:
 
     @property
     def stiffness_number(self):
-        return stiffness_number(self.k_n_over_m, self.U_w, self.d)
+        return stiffness_number(self.k_n_over_m, self.u_w, self.d)
 
     @property
     def strain_rate(self):
-        """Nominal shear rate 2 U_w / h [1/s]; one strain unit takes h / (2 U_w)."""
-        return 2.0 * abs(self.U_w) / self.h
+        """Nominal shear rate 2 u_w / h [1/s]; one strain unit takes h / (2 u_w)."""
+        return 2.0 * abs(self.u_w) / self.h
 
     def describe(self):
         """Plain dict of the parameters and the derived values, for output attributes."""
@@ -155,15 +151,15 @@ class ShearCellParams:
 
 
 def quick_preset(p: ShearCellParams, stiffness: float = 1.0e3) -> ShearCellParams:
-    """The same cell with k/m lowered to ``stiffness`` (U_w/d)^2 (dt follows from t_c/50).
+    """The same cell with k/m lowered to ``stiffness`` (u_w/d)^2 (dt follows from t_c/50).
 
-    The scaled profiles depend on the stiffness only through k/(m (U_w/d)^2) (8e4 in the
-    paper), so 1e3 keeps overlaps near 1 % of d; docs/physics.md#couette-case reports Theta/U_w^2
+    The scaled profiles depend on the stiffness only through k/(m (u_w/d)^2) (8e4 in the
+    paper), so 1e3 keeps overlaps near 1 % of d; docs/physics.md#couette-case reports Theta/u_w^2
     10-20 % higher at 800 than at 8e4, so outputs of this preset must say they are softer.
     """
     if stiffness < 1.0e3:
         raise ValueError(f"stiffness = {stiffness!r} outside the allowed range [1000, inf)")
-    k = stiffness * (p.U_w / p.d) ** 2
+    k = stiffness * (p.u_w / p.d) ** 2
     return replace(p, k_n_over_m=k, k_t_over_m=k * p.k_t_over_m / p.k_n_over_m)
 
 
@@ -180,7 +176,7 @@ def hex_lattice_fill(n, L, h, d, rng):
     nrow = int(math.floor((h - 2 * y0) / b)) + 1
     sites = [((c + 0.5 * (r % 2)) * a, y0 + r * b) for r in range(nrow) for c in range(ncol)]
     if n > len(sites):
-        raise ValueError(f"{n} disks do not fit on the {len(sites)}-site lattice: lower nu")
+        raise ValueError(f"{n} disks do not fit on the {len(sites)}-site lattice: lower eps_mean")
     pick = np.sort(rng.choice(len(sites), size=n, replace=False))
     xy = np.array(sites)[pick]
     return xy[:, 0], xy[:, 1]
@@ -191,9 +187,9 @@ def shear_cell(p: ShearCellParams = ShearCellParams()) -> DEMSystem:
     rng = np.random.default_rng(p.seed)
     n = p.n_particles
     x, y = hex_lattice_fill(n, p.L, p.h, p.d, rng)
-    v0 = p.v0_over_U * abs(p.U_w)
+    v0 = p.v0_over_u_w * abs(p.u_w)
     vx = v0 * rng.standard_normal(n)
     vy = v0 * rng.standard_normal(n)
-    box = Box(L=p.L, Ly=p.h, walls=True, periodic_y=False, U_lo=-p.U_w, U_hi=p.U_w)
+    box = Box(L=p.L, Ly=p.h, walls=True, periodic_y=False, U_lo=-p.u_w, U_hi=p.u_w)
     return DEMSystem(x, y, vx, vy, np.zeros(n), 0.5 * p.d, p.mass, box, p.law, p.dt,
                      p.skin_over_d * p.d, inertia=p.inertia)

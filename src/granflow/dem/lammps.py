@@ -3,7 +3,7 @@
 Text in, text out: the files are read and written by the CLI (``granflow.cli_dem``), so the
 engine stays free of I/O. The input uses the same contact law as granflow
 (``pair_style gran/hooke/history`` and two ``fix wall/gran hooke/history`` y-planes moving at
--U_w and +U_w through their ``shear x`` keyword), velocity Verlet through ``fix nve/sphere``
+-u_w and +u_w through their ``shear x`` keyword), velocity Verlet through ``fix nve/sphere``
 (sphere inertia 2/5 m r^2, or ``disc`` for 1/2), ``fix enforce2d``, and the same skin.
 
 Mass convention: the data file gives the density rho_s and LAMMPS (29Sep2021) sets the mass of
@@ -54,8 +54,8 @@ def input_script(params: ShearCellParams, data_name: str, steps: int, dump_every
     inertia = "" if params.inertia == "sphere" else " disc"
     lines = [
         f"# granflow couette_dem exported for LAMMPS: {params.n_particles} disks, h = {params.h!r} m,",
-        f"# L = {params.L!r} m, U_w = {params.U_w!r} m/s, dt = t_c/{params.dt_over_tc:g} = {params.dt!r} s,",
-        f"# stiffness number k/(m (U_w/d)^2) = {params.stiffness_number:.6g}.",
+        f"# L = {params.L!r} m, u_w = {params.u_w!r} m/s, dt = t_c/{params.dt_over_tc:g} = {params.dt!r} s,",
+        f"# stiffness number k/(m (u_w/d)^2) = {params.stiffness_number:.6g}.",
         f"# {MASS_CONVENTION}",
         "units si",
         "dimension 2",
@@ -71,9 +71,9 @@ def input_script(params: ShearCellParams, data_name: str, steps: int, dump_every
         f"pair_style gran/hooke/history {law.k_n!r} {law.k_t!r} {law.gamma_n!r} {law.gamma_t!r} {law.mu!r} 1",
         "pair_coeff * *",
         f"fix wlo all wall/gran hooke/history {law.k_n_w!r} {law.k_t_w!r} {law.gamma_n_w!r} "
-        f"{law.gamma_t_w!r} {law.mu_w!r} 1 yplane 0.0 NULL shear x {-params.U_w!r}",
+        f"{law.gamma_t_w!r} {law.mu_w!r} 1 yplane 0.0 NULL shear x {-params.u_w!r}",
         f"fix whi all wall/gran hooke/history {law.k_n_w!r} {law.k_t_w!r} {law.gamma_n_w!r} "
-        f"{law.gamma_t_w!r} {law.mu_w!r} 1 yplane NULL {params.h!r} shear x {params.U_w!r}",
+        f"{law.gamma_t_w!r} {law.mu_w!r} 1 yplane NULL {params.h!r} shear x {params.u_w!r}",
         f"fix integrate all nve/sphere{inertia}",
         "fix flat all enforce2d",
         f"timestep {params.dt!r}",

@@ -1,4 +1,4 @@
-"""Binned time averages of a DEM run: area fraction, mean velocity, granular temperature.
+"""Binned time averages of a DEM run: solids (area) fraction, mean velocity, granular temperature.
 
 Samples are taken every few steps over the steady part of a run and accumulated per block of
 consecutive samples; the estimate pools all samples and its standard error is the spread of the
@@ -7,8 +7,9 @@ long as a block is longer than the correlation time.
 
 Definitions (docs/physics.md#dem-granular-temperature), for bins j of width dy across the gap:
 
-- area fraction nu_j = <sum_i A_ij> / (L dy), A_ij the exact area of disk i inside strip j
-  (difference of two circular-segment areas), averaged over samples;
+- solids fraction eps_s_j = <sum_i A_ij> / (L dy), the area fraction of the disks, A_ij the
+  exact area of disk i inside strip j (difference of two circular-segment areas), averaged
+  over samples;
 - mean velocity u_j = <u>_j over the particles whose centre lies in the bin, all samples pooled;
 - granular temperature Theta_j = (<u'u'>_j + <v'v'>_j) / 2 with u' = u - u_j, v' = v - v_j,
   fluctuations about the local (bin, time-averaged) mean. 2D, translational only.
@@ -116,29 +117,29 @@ class ProfileAccumulator:
         ns, area, cnt, su, sv, suu, svv = sums
         dy = self.Ly / self.n_bins
         with np.errstate(invalid="ignore", divide="ignore"):
-            nu = area / (ns * self.L * dy)
+            eps_s = area / (ns * self.L * dy)
             u = su / cnt
             v = sv / cnt
             theta = 0.5 * (suu / cnt - u * u + svv / cnt - v * v)
-        return nu, u, v, theta
+        return eps_s, u, v, theta
 
     def result(self):
         """Profiles and block standard errors from the completed blocks.
 
         Returns
         -------
-        dict with ``y`` (bin centres [m]), ``area_fraction``, ``u``, ``v`` [m/s], ``theta``
-        [m^2/s^2], the ``se_*`` of each, ``n_blocks`` and ``n_samples``.
+        dict with ``y`` (bin centres [m]), ``eps_s`` (area fraction of the disks), ``u``, ``v``
+        [m/s], ``theta`` [m^2/s^2], the ``se_*`` of each, ``n_blocks`` and ``n_samples``.
         """
         if not self.blocks:
             raise ValueError("no completed averaging block: run longer or use shorter blocks")
         B = np.array(self.blocks)  # (nblocks, 1 + NS, n_bins)
-        nu, u, v, th = self._profiles(B.sum(axis=0))
+        eps_s, u, v, th = self._profiles(B.sum(axis=0))
         per = np.array([self._profiles(b) for b in B])  # (nblocks, 4, n_bins)
         se = block_standard_error(per)
         return {
-            "y": self.y_centres, "area_fraction": nu, "u": u, "v": v, "theta": th,
-            "se_area_fraction": se[0], "se_u": se[1], "se_v": se[2], "se_theta": se[3],
+            "y": self.y_centres, "eps_s": eps_s, "u": u, "v": v, "theta": th,
+            "se_eps_s": se[0], "se_u": se[1], "se_v": se[2], "se_theta": se[3],
             "n_blocks": len(self.blocks), "n_samples": len(self.blocks) * self.samples_per_block,
         }
 

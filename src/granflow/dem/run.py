@@ -35,7 +35,7 @@ class ShearCellModel:
     ----------
     params : ShearCellParams
     settle_strain, average_strain : float
-        Strain units (2 U_w t / h) before and during averaging.
+        Strain units (2 u_w t / h) before and during averaging.
     n_bins, n_blocks, samples_per_block : int
         Profile bins across the gap; the averaging window is split into ``n_blocks`` blocks
         of ``samples_per_block`` evenly spaced snapshots.

@@ -33,7 +33,7 @@ class Box:
     periodic_y : bool
         Periodic in y instead (requires ``walls`` False).
     U_lo, U_hi : float
-        Wall velocities in x [m/s] (the shear cell has -U_w and +U_w).
+        Wall velocities in x [m/s] (the shear cell has -u_w and +u_w).
     g_x, g_y : float
         Gravity [m/s^2].
     """

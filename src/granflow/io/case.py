@@ -2,9 +2,11 @@
 
 A case has a top-level ``kind`` that selects its model (``"couette"``, ``"couette_dem"``,
 ``"bin"``...). Every model forbids unknown keys and refuses impossible values with a message
-that names the key, the value and what is allowed. ``load_case`` accepts a path, a dict or a
-case model, and ``overrides`` of the form ``"a.b=value"`` (the CLI's ``--set``), where the
-value is read as a TOML value (``0.8``, ``"paper"``, ``true``) or, failing that, a string.
+that names the key, the value and what is allowed; a key of an earlier version that a model
+lists in its ``renamed_keys`` is refused with the key that replaced it. ``load_case`` accepts
+a path, a dict or a case model, and ``overrides`` of the form ``"a.b=value"`` (the CLI's
+``--set``), where the value is read as a TOML value (``0.8``, ``"paper"``, ``true``) or,
+failing that, a string.
 
 Units are SI except angles, which case files give in degrees under keys ending in ``_deg``.
 """
@@ -187,6 +189,23 @@ def read_toml(path: str | Path) -> dict:
         raise InputError(f"case file {str(path)!r}: not valid TOML ({exc})") from None
 
 
+def _refuse_renamed(data: dict, renamed: dict[str, str]) -> None:
+    """An InputError naming each key of an earlier version that ``data`` still holds, and the
+    key that replaced it (a case model's ``renamed_keys``: dotted old key -> advice)."""
+    found = []
+    for old, advice in renamed.items():
+        node = data
+        for part in old.split("."):
+            node = node.get(part, _MISSING) if isinstance(node, dict) else _MISSING
+        if node is not _MISSING:
+            found.append(f"{old}: renamed; {advice}")
+    if found:
+        raise InputError("; ".join(found))
+
+
+_MISSING = object()
+
+
 def load_case(source, overrides: list[str] | tuple[str, ...] = ()):
     """Validate a case given as a TOML path, a dict, or an already built case model.
 
@@ -210,6 +229,7 @@ def load_case(source, overrides: list[str] | tuple[str, ...] = ()):
     if not isinstance(kind, str):
         raise InputError(f"kind: value {kind!r}: must be a string; allowed: {', '.join(case_kinds())}")
     model = case_model(kind)
+    _refuse_renamed(data, getattr(model, "renamed_keys", {}))
     try:
         return model.model_validate(data)
     except ValidationError as exc:

@@ -1,21 +1,16 @@
 """Case model of the 1D gravity-free Couette cell (continuum), docs/physics.md#couette-case."""
 from __future__ import annotations
 
-from typing import Literal
+from typing import ClassVar, Literal
 
 from pydantic import Field, model_validator
 
 from granflow.closures import entry
 
 from granflow.io.case import CaseName, FrictionalSpec, Frozen, KineticSpec, Particles, WallSpec, default_block, register_case_kind
+from granflow.io.case_couette_cell import RENAMED_KEYS, CouetteGeometry
 
-
-class CouetteGeometry(Frozen):
-    """Gap h [m] between walls at y = 0 (moving at -u_w) and y = h (moving at +u_w)."""
-
-    h: float = Field(gt=0.0, description="gap width [m]")
-    u_w: float = Field(gt=0.0, description="wall speed [m/s]; walls move at -u_w and +u_w")
-    eps_mean: float = Field(gt=0.0, lt=1.0, description="mean solids fraction across the gap [-]")
+__all__ = ["CouetteCase", "CouetteGeometry", "CouetteNumerics"]
 
 
 class CouetteNumerics(Frozen):
@@ -30,7 +25,12 @@ class CouetteNumerics(Frozen):
 
 @register_case_kind
 class CouetteCase(Frozen):
-    """The continuum Couette case: both walls Johnson-Jackson, no gravity, solids in vacuum."""
+    """The continuum Couette case: both walls Johnson-Jackson, no gravity, solids in vacuum.
+
+    Its ``geometry`` block is the DEM case's (``granflow.io.case_couette_cell``); the 1D cell
+    is uniform along x, so a periodic length ``geometry.L``, if given, is ignored."""
+
+    renamed_keys: ClassVar[dict[str, str]] = RENAMED_KEYS
 
     kind: Literal["couette"]
     name: CaseName = "couette"

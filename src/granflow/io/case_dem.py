@@ -2,14 +2,23 @@
 
 Mass convention: the particle mass is the sphere mass m = pi d^3 rho_s / 6 (1 g for d = 1 cm,
 rho_s = 6000/pi kg/m^3), and the stiffnesses are given per particle mass, k/m [1/s^2].
+
+Its ``geometry`` block is the continuum Couette case's (``granflow.io.case_couette_cell``):
+h, L [m], u_w [m/s] and eps_mean, the mean area fraction of the disks.
 """
 from __future__ import annotations
 
-from typing import Literal
+from typing import ClassVar, Literal
 
 from pydantic import Field, model_validator
 
 from granflow.io.case import CaseName, Frozen, Particles, register_case_kind
+from granflow.io.case_couette_cell import RENAMED_KEYS, CouetteGeometry
+
+__all__ = ["CouetteDEMCase", "DEMContact", "DEMNumerics", "DEMRun"]
+
+#: the DEM cell fits the lattice start up to this mean area fraction
+EPS_MEAN_MAX = 0.85
 
 
 class DEMContact(Frozen):
@@ -25,35 +34,26 @@ class DEMContact(Frozen):
         "sphere", description="moment of inertia: sphere 2/5 m r^2 (matches the sphere mass) or disk 1/2 m r^2")
 
 
-class DEMGeometry(Frozen):
-    """Walls at y = 0 and y = h moving at -U_w and +U_w along x; periodic in x."""
-
-    h_over_d: float = Field(40.0, ge=4.0, description="gap between the walls in diameters [-]")
-    L_over_d: float = Field(40.0, ge=4.0, description="periodic length in diameters [-]")
-    nu: float = Field(0.75, gt=0.0, le=0.85, description="mean area fraction [-] (lattice start fits up to ~0.85)")
-    U_w: float = Field(10.0, gt=0.0, description="wall speed [m/s]")
-
-
 class DEMNumerics(Frozen):
     """Time step, neighbour list and the initial state."""
 
     dt_over_tc: float = Field(50.0, ge=10.0, description="steps per particle-particle contact time t_c [-]")
     skin_over_d: float = Field(0.1, gt=0.0, le=1.0, description="neighbour-list skin in diameters [-]")
     seed: int = Field(1, ge=0, description="seed of the initial lattice vacancies and velocities")
-    v0_over_U: float = Field(0.1, ge=0.0, description="initial random velocity scale / U_w [-]")
+    v0_over_u_w: float = Field(0.1, ge=0.0, description="initial random velocity scale / u_w [-]")
     batch_steps: int = Field(2000, ge=1, description="steps per compiled call (between Python returns)")
     threads: int = Field(1, ge=1, le=1024, description="numba threads: 1 serial kernel, more the threaded one")
 
 
 class DEMRun(Frozen):
-    """Durations in strain units 2 U_w t / h, averaging and output controls."""
+    """Durations in strain units 2 u_w t / h, averaging and output controls."""
 
     preset: Literal["paper", "quick"] = Field(
-        "paper", description="paper: the case's k/m; quick: k/m lowered to quick_stiffness (U_w/d)^2")
-    quick_stiffness: float = Field(1.0e3, ge=1.0e3, description="k/(m (U_w/d)^2) of the quick preset [-]")
+        "paper", description="paper: the case's k/m; quick: k/m lowered to quick_stiffness (u_w/d)^2")
+    quick_stiffness: float = Field(1.0e3, ge=1.0e3, description="k/(m (u_w/d)^2) of the quick preset [-]")
     develop_strain: float = Field(
         0.0, ge=0.0, description="strain run first at develop_stiffness (cheap transient), then the case's k [-]")
-    develop_stiffness: float = Field(1.0e3, ge=1.0e3, description="k/(m (U_w/d)^2) of the development phase [-]")
+    develop_stiffness: float = Field(1.0e3, ge=1.0e3, description="k/(m (u_w/d)^2) of the development phase [-]")
     settle_strain: float = Field(250.0, ge=0.0, description="strain before averaging starts [-]")
     average_strain: float = Field(500.0, gt=0.0, description="strain averaged over [-]")
     n_bins: int = Field(40, ge=1, le=10000, description="bins across the gap [-]")
@@ -71,18 +71,34 @@ class CouetteDEMCase(Frozen):
     name: CaseName = "couette_dem"
     particles: Particles
     contact: DEMContact = DEMContact()
-    geometry: DEMGeometry = DEMGeometry()
+    geometry: CouetteGeometry
     numerics: DEMNumerics = DEMNumerics()
     run: DEMRun = DEMRun()
 
+    renamed_keys: ClassVar[dict[str, str]] = {
+        **RENAMED_KEYS,
+        "numerics.v0_over_U": "use numerics.v0_over_u_w (initial random velocity scale / u_w [-])",
+    }
+
     @model_validator(mode="after")
     def _consistent(self):
+        g, d = self.geometry, self.particles.d
+        if g.L is None:
+            raise ValueError("geometry.L: required key is missing (the DEM cell's periodic length [m], "
+                             "e.g. 0.4 = 40 d for d = 0.01 m)")
+        for key, value in (("h", g.h), ("L", g.L)):
+            if not value >= 4.0 * d:
+                raise ValueError(f"geometry.{key} = {value!r}: must be at least 4 particle diameters "
+                                 f"(4 d = {4.0 * d!r} m)")
+        if not g.eps_mean <= EPS_MEAN_MAX:
+            raise ValueError(f"geometry.eps_mean = {g.eps_mean!r}: must be at most {EPS_MEAN_MAX} (the "
+                             "lattice start of the DEM cell fits no denser packing)")
         if self.run.preset == "quick" and self.quick_k_over_m() > self.contact.k_n_over_m:
             raise ValueError(
                 f"run.quick_stiffness = {self.run.quick_stiffness!r}: the quick preset must not be stiffer "
                 f"than contact.k_n_over_m = {self.contact.k_n_over_m!r} (at most "
-                f"{self.contact.k_n_over_m / (self.geometry.U_w / self.particles.d) ** 2!r})")
-        dev_k = self.run.develop_stiffness * (self.geometry.U_w / self.particles.d) ** 2
+                f"{self.contact.k_n_over_m / (self.geometry.u_w / self.particles.d) ** 2!r})")
+        dev_k = self.run.develop_stiffness * (self.geometry.u_w / self.particles.d) ** 2
         if self.run.develop_strain > 0 and dev_k > self.to_params().k_n_over_m:
             raise ValueError(
                 f"run.develop_stiffness = {self.run.develop_stiffness!r}: the development phase must not be "
@@ -90,19 +106,19 @@ class CouetteDEMCase(Frozen):
         return self
 
     def quick_k_over_m(self) -> float:
-        return self.run.quick_stiffness * (self.geometry.U_w / self.particles.d) ** 2
+        return self.run.quick_stiffness * (self.geometry.u_w / self.particles.d) ** 2
 
     def to_params(self):
         """The engine's ``ShearCellParams`` for this case (with the preset applied)."""
         from granflow.dem.cases import ShearCellParams, quick_preset
 
         p = ShearCellParams(
-            d=self.particles.d, rho_s=self.particles.rho_s, h_over_d=self.geometry.h_over_d,
-            L_over_d=self.geometry.L_over_d, nu=self.geometry.nu, U_w=self.geometry.U_w,
+            d=self.particles.d, rho_s=self.particles.rho_s, h=self.geometry.h,
+            L=self.geometry.L, eps_mean=self.geometry.eps_mean, u_w=self.geometry.u_w,
             k_n_over_m=self.contact.k_n_over_m, k_t_over_m=self.contact.k_t_over_m,
             e=self.particles.e, e_w=self.contact.e_w, mu=self.contact.mu, mu_w=self.contact.mu_w,
             dt_over_tc=self.numerics.dt_over_tc, skin_over_d=self.numerics.skin_over_d,
-            inertia=self.contact.inertia, v0_over_U=self.numerics.v0_over_U, seed=self.numerics.seed)
+            inertia=self.contact.inertia, v0_over_u_w=self.numerics.v0_over_u_w, seed=self.numerics.seed)
         if self.run.preset == "quick":
             p = quick_preset(p, self.run.quick_stiffness)
         return p

@@ -25,7 +25,7 @@ def to_dataset(problem: CouetteProblem, ev: Evaluation, stats: SolveStats) -> xr
     fr_n = pb.fr(ev.eps, ev.theta, 0.0, 0.5 * at_nodes(f["gdot"]) ** 2, pb.frictional_params)
     coords = {"y_over_h": ("y_over_h", pb.y / pb.h, {"long_name": "y/h", "units": "1"})}
     data = {
-        "eps": (("y_over_h",), ev.eps, {"long_name": "solids volume fraction", "units": "1"}),
+        "eps_s": (("y_over_h",), ev.eps, {"long_name": "solids volume fraction", "units": "1"}),
         "u": (("y_over_h",), ev.u, {"long_name": "solids velocity", "units": "m/s"}),
         "theta": (("y_over_h",), ev.theta, {"long_name": "granular temperature", "units": "m^2/s^2"}),
         "p_total": (("y_over_h",), kin_n.p_s + fr_n.p_f, {"long_name": "normal stress p_s + p_f", "units": "Pa"}),
@@ -37,7 +37,7 @@ def to_dataset(problem: CouetteProblem, ev: Evaluation, stats: SolveStats) -> xr
     attrs = {"model": pb.frictional, "route": stats.route, "converged": int(stats.converged),
              "residual": stats.residual, "iterations": stats.iterations,
              "residual_evaluations": stats.residual_evaluations, "solve_wall_time_s": stats.wall_time,
-             "eps_max_reached": float(np.max(ev.eps)), "theta_min": float(np.min(ev.theta)),
+             "eps_s_max_reached": float(np.max(ev.eps)), "theta_min": float(np.min(ev.theta)),
              "theta_floor_binds": int(np.min(ev.theta) < THETA_FLOOR), "normal_stress_Pa": ev.p,
              "shear_stress_Pa": float(np.mean(f["tau"])), "mu_f_cap_active_faces": int(np.sum(f["capped"])),
              "mass_error": float(np.dot(pb.vol, ev.eps) / pb.h - pb.eps_mean),
@@ -46,7 +46,7 @@ def to_dataset(problem: CouetteProblem, ev: Evaluation, stats: SolveStats) -> xr
 
 
 def figure(ds: xr.Dataset, path):
-    """eps, u/U_w and Theta across the gap, written atomically as a PNG."""
+    """eps_s, u/u_w and Theta across the gap, written atomically as a PNG."""
     from granflow.studies.figures import couette_profiles_figure
 
     return couette_profiles_figure({ds.attrs.get("model", "continuum"): ds}, path)

@@ -12,24 +12,30 @@ from granflow.runs.base import RunPlan, RunSpec, register_run
 __all__ = ["plan", "figure", "profiles_dataset"]
 
 
-def profiles_dataset(res, U_w, h, series=None, attrs=None, system=None):
+def profiles_dataset(res, u_w, h, series=None, attrs=None, system=None):
     """The profile Dataset (coordinate ``y_over_h``) from ``ProfileAccumulator.result()``-like
-    data, with optional time series and a final particle snapshot (``particle_x`` ...,
+    data: ``eps_s`` (the solids fraction: area fraction of the disks), ``u``, ``v``, ``theta``,
+    their block standard errors ``se_<name>``, ``u_over_u_w`` and ``theta_over_u_w2``; with
+    optional time series and a final particle snapshot (``particle_x`` ...,
     dimension ``particle``, by particle id) of ``system``; shared by the runner and
     ``import-lammps``."""
     import xarray as xr
 
     y = np.asarray(res["y"]) / h
     data = {}
-    units = {"area_fraction": "1", "u": "m/s", "theta": "m^2/s^2", "v": "m/s"}
-    for k in ("area_fraction", "u", "theta", "v"):
+    units = {"eps_s": "1", "u": "m/s", "theta": "m^2/s^2", "v": "m/s"}
+    long_names = {"eps_s": "solids fraction: area fraction of the disks (2D)",
+                  "u": "solids velocity along x", "v": "solids velocity across the gap",
+                  "theta": "granular temperature"}
+    for k in ("eps_s", "u", "theta", "v"):
         if k not in res:
             continue
-        data[k] = ("y_over_h", np.asarray(res[k]), {"units": units[k]})
+        data[k] = ("y_over_h", np.asarray(res[k]), {"units": units[k], "long_name": long_names[k]})
         data[f"se_{k}"] = ("y_over_h", np.asarray(res[f"se_{k}"]),
                            {"units": units[k], "long_name": f"block standard error of {k}"})
-    data["u_over_U_w"] = ("y_over_h", np.asarray(res["u"]) / U_w, {"units": "1"})
-    data["theta_over_U_w2"] = ("y_over_h", np.asarray(res["theta"]) / U_w**2, {"units": "1"})
+    data["u_over_u_w"] = ("y_over_h", np.asarray(res["u"]) / u_w, {"units": "1", "long_name": "u / u_w"})
+    data["theta_over_u_w2"] = ("y_over_h", np.asarray(res["theta"]) / u_w**2,
+                               {"units": "1", "long_name": "theta / u_w^2"})
     data["theta"][2]["definition"] = THETA_DEFINITION
     coords = {"y_over_h": ("y_over_h", y, {"units": "1", "long_name": "bin centre / gap h"})}
     if series and len(series.get("time", [])):
@@ -74,14 +80,14 @@ def _cost_line(model: ShearCellModel):
 
 
 def figure(ds, path):
-    """Three profiles across the gap (area fraction, u/U_w, Theta/U_w^2) with block errors."""
+    """Three profiles across the gap (eps_s, u/u_w, Theta/u_w^2) with block errors."""
     from granflow.studies.figures import plt, save_figure
 
-    U = float(ds.attrs.get("U_w", 1.0))
+    U = float(ds.attrs.get("u_w", 1.0))
     y = ds["y_over_h"].values
     fig, axes = plt.subplots(1, 3, figsize=(11, 4), sharey=True)
-    panels = [("area_fraction", 1.0, r"area fraction $\nu$"), ("u", U, r"$u/U_w$"),
-              ("theta", U * U, r"$\Theta/U_w^2$")]
+    panels = [("eps_s", 1.0, r"solids (area) fraction $\epsilon_s$"), ("u", U, r"$u/u_w$"),
+              ("theta", U * U, r"$\Theta/u_w^2$")]
     for ax, (k, scale, label) in zip(axes, panels):
         ax.errorbar(ds[k].values / scale, y, xerr=2 * ds[f"se_{k}"].values / scale, fmt="o-", ms=3,
                     capsize=2)
@@ -101,14 +107,14 @@ def _run_attrs(case, model: ShearCellModel):
     attrs = {}
     quick = case.run.preset == "quick"
     note = (f"QUICK PRESET: k/m lowered to {p.k_n_over_m:.4g} 1/s^2, stiffness number "
-            f"k/(m (U_w/d)^2) = {p.stiffness_number:.4g} instead of the case's "
-            f"{case.contact.k_n_over_m / (p.U_w / p.d) ** 2:.4g}; Theta is expected higher than "
+            f"k/(m (u_w/d)^2) = {p.stiffness_number:.4g} instead of the case's "
+            f"{case.contact.k_n_over_m / (p.u_w / p.d) ** 2:.4g}; Theta is expected higher than "
             f"at the paper's stiffness" if quick else
             f"paper stiffness k/m = {p.k_n_over_m:.4g} 1/s^2 (stiffness number {p.stiffness_number:.4g})")
     attrs.update({
         "mass_convention": MASS_CONVENTION, "preset": case.run.preset, "preset_note": note,
-        "stiffness_number": p.stiffness_number, "k_n_over_m": p.k_n_over_m, "U_w": p.U_w, "h": p.h,
-        "L": p.L, "d": p.d, "n_particles": p.n_particles, "dt": p.dt, "t_c": p.t_c,
+        "stiffness_number": p.stiffness_number, "k_n_over_m": p.k_n_over_m, "u_w": p.u_w, "h": p.h,
+        "L": p.L, "eps_mean": p.eps_mean, "d": p.d, "n_particles": p.n_particles, "dt": p.dt, "t_c": p.t_c,
         "mass": p.mass, "inertia": p.inertia, "contact_law": "hooke_history (LAMMPS gran/hooke/history)",
         "theta_definition": THETA_DEFINITION,
         "average_from_time": model.average_from_time, "average_to_time": model.average_to_time,
@@ -119,7 +125,7 @@ def _run_attrs(case, model: ShearCellModel):
                          f"{model.develop_params.dt:.4g} s), then the case's stiffness with the "
                          f"contact history reset; settle and averaging all at the case's stiffness"
                          if model.develop_params is not None else "none"),
-        "wall_velocities": "y = 0 wall at -U_w, y = h wall at +U_w (x direction)",
+        "wall_velocities": "y = 0 wall at -u_w, y = h wall at +u_w (x direction)",
     })
     attrs.update(_steady_evidence(model.series, model.average_from_time))
     return attrs
@@ -156,7 +162,7 @@ def plan(case, options) -> RunPlan:
     def result(sim):
         res = model.profiles.result()
         series = {k: np.asarray(v) for k, v in model.series.items()}
-        return profiles_dataset(res, model.params.U_w, model.params.h, series, _run_attrs(case, model),
+        return profiles_dataset(res, model.params.u_w, model.params.h, series, _run_attrs(case, model),
                                 system=model.system)
 
     notes = (_run_attrs(case, model)["preset_note"],) if case.run.preset == "quick" else ()

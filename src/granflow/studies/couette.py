@@ -4,16 +4,25 @@
 continuum cases, compares their profiles bin by bin and writes
 
 * ``fig3_dem_snapshot.png``: the DEM disks at the end of the run, coloured by speed;
-* ``fig4_profiles.png``: area fraction, u/U_w and Theta/U_w^2 across the gap, DEM with its
+* ``fig4_profiles.png``: solids fraction eps_s, u/u_w and Theta/u_w^2 across the gap, DEM with its
   2-standard-error band beside S-S and S-R-O (and, with the specularity fit, the fitted runs);
 * ``couette.csv`` / ``couette.md``: RMS and largest difference per field and model, over the
   gap and over the core |y/h - 0.5| < 0.25, in absolute terms and in DEM standard errors.
 
-Comparison. The continuum profiles are averaged over each DEM bin (the DEM bins average area
-fraction and momentum over a strip). Theta: DEM's (<u'u'> + <v'v'>)/2 about the bin mean
+Same cell. Before any run ``check_same_cell`` asserts that the continuum cases and the DEM case
+describe one cell (``CELL_FIELDS``: gap, wall speed, mean solids fraction, particle diameter,
+density and restitution, wall restitution, and the wall friction: tan(delta_w) of the
+Johnson-Jackson wall against the DEM's particle-wall mu_w); a difference is an InputError naming
+the field and both values. Not compared, having no counterpart: the specularity phi (the
+continuum's, fitted here), the bulk friction of the frictional closure against the DEM's
+particle-particle mu, the contact stiffness, and L (the continuum cell is 1D).
+
+Comparison. The continuum profiles are averaged over each DEM bin (the DEM bins average the
+area fraction and momentum over a strip). eps_s: the DEM's area fraction of the disks beside
+the continuum's solids (volume) fraction, which stands for it. Theta: DEM's (<u'u'> + <v'v'>)/2 about the bin mean
 (2D, translational), continuum's Theta of eq 3. The specularity fit minimises, over
 log10(phi) in [-3, 0], the misfit score S = sqrt(mean_f (RMS_f / spread_f)^2) over the fields
-f = area fraction, u/U_w, log10(Theta/U_w^2), where spread_f is the DEM field's range across
+f = eps_s, u/u_w, log10(Theta/u_w^2), where spread_f is the DEM field's range across
 the gap, so each field weighs alike whatever its units.
 """
 from __future__ import annotations
@@ -41,7 +50,7 @@ PRESETS = {
 }
 MODELS = {"srivastava_sundaresan": "couette_ss.toml", "schaeffer": "couette_sro.toml"}
 LABEL = {"srivastava_sundaresan": "S-S", "schaeffer": "S-R-O"}
-FIELDS = ("area_fraction", "u_over_U_w", "theta_over_U_w2")
+FIELDS = ("eps_s", "u_over_u_w", "theta_over_u_w2")
 CORE = 0.25  # the core is |y/h - 1/2| < CORE
 
 
@@ -59,7 +68,49 @@ def study_cases(preset: str):
     p = PRESETS[preset]
     dem = load_case(cases_dir() / "couette_dem.toml", p["dem"])
     cont = {m: load_case(cases_dir() / f, p["continuum"]) for m, f in MODELS.items()}
+    for case in cont.values():
+        check_same_cell(case, dem)
     return dem, cont
+
+
+#: what ``check_same_cell`` compares: (continuum key, DEM key, how the continuum value maps)
+CELL_FIELDS = (
+    ("geometry.h", "geometry.h", None),
+    ("geometry.u_w", "geometry.u_w", None),
+    ("geometry.eps_mean", "geometry.eps_mean", None),
+    ("particles.d", "particles.d", None),
+    ("particles.rho_s", "particles.rho_s", None),
+    ("particles.e", "particles.e", None),
+    ("wall.e_w", "contact.e_w", None),
+    # the Johnson-Jackson wall's Coulomb friction tan(delta_w) is the particle-wall friction mu_w
+    ("wall.delta_w_deg", "contact.mu_w", "tan"),
+)
+
+
+def _value(case, dotted):
+    from granflow.errors import InputError
+
+    v = case
+    for part in dotted.split("."):
+        if not hasattr(v, part):
+            raise InputError(f"study couette: case {case.name!r} has no {dotted} to compare with the other cell's")
+        v = getattr(v, part)
+    return v
+
+
+def check_same_cell(continuum, dem, rel=1e-9):
+    """Refuse (InputError, one line naming the field and both values) a continuum case and a
+    DEM case that do not describe the same cell (``CELL_FIELDS``, to relative ``rel``)."""
+    from granflow.errors import InputError
+
+    for c_key, d_key, how in CELL_FIELDS:
+        c, d = _value(continuum, c_key), _value(dem, d_key)
+        mapped = math.tan(math.radians(c)) if how == "tan" else c
+        if not math.isclose(mapped, d, rel_tol=rel, abs_tol=0.0):
+            left = (f"{c_key} = {c!r} (tan = {mapped!r})" if how == "tan" else f"{c_key} = {c!r}")
+            raise InputError(f"study couette: the continuum case {continuum.name!r} and the DEM case {dem.name!r} "
+                             f"are not the same cell: {left} in {continuum.name!r} but {d_key} = {d!r} in "
+                             f"{dem.name!r}")
 
 
 # --------------------------------------------------------------------------- comparison
@@ -71,25 +122,25 @@ def bin_average(y_nodes, values, centres, width, samples=41):
 
 
 def continuum_on_bins(cont_ds, dem_ds):
-    """Continuum fields averaged over the DEM bins, named as the DEM fields."""
+    """Continuum fields averaged over the DEM bins, named as the study's ``FIELDS``."""
     case = json.loads(cont_ds.attrs["case"])
     u_w = case["geometry"]["u_w"]
     y = cont_ds["y_over_h"].values
     centres = dem_ds["y_over_h"].values
     width = float(np.mean(np.diff(centres))) if centres.size > 1 else 1.0
     return {
-        "area_fraction": bin_average(y, cont_ds["eps"].values, centres, width),
-        "u_over_U_w": bin_average(y, cont_ds["u"].values / u_w, centres, width),
-        "theta_over_U_w2": bin_average(y, cont_ds["theta"].values / u_w**2, centres, width),
+        "eps_s": bin_average(y, cont_ds["eps_s"].values, centres, width),
+        "u_over_u_w": bin_average(y, cont_ds["u"].values / u_w, centres, width),
+        "theta_over_u_w2": bin_average(y, cont_ds["theta"].values / u_w**2, centres, width),
     }
 
 
 def dem_fields(dem_ds):
-    u_w = float(dem_ds.attrs["U_w"])
-    return ({"area_fraction": dem_ds["area_fraction"].values, "u_over_U_w": dem_ds["u"].values / u_w,
-             "theta_over_U_w2": dem_ds["theta"].values / u_w**2},
-            {"area_fraction": dem_ds["se_area_fraction"].values, "u_over_U_w": dem_ds["se_u"].values / u_w,
-             "theta_over_U_w2": dem_ds["se_theta"].values / u_w**2})
+    u_w = float(dem_ds.attrs["u_w"])
+    return ({"eps_s": dem_ds["eps_s"].values, "u_over_u_w": dem_ds["u"].values / u_w,
+             "theta_over_u_w2": dem_ds["theta"].values / u_w**2},
+            {"eps_s": dem_ds["se_eps_s"].values, "u_over_u_w": dem_ds["se_u"].values / u_w,
+             "theta_over_u_w2": dem_ds["se_theta"].values / u_w**2})
 
 
 def misfit_rows(model, cont_bins, dem, se, y):
@@ -116,7 +167,7 @@ def misfit_score(cont_bins, dem) -> float:
     terms = []
     for field in FIELDS:
         a, b = cont_bins[field], dem[field]
-        if field == "theta_over_U_w2":
+        if field == "theta_over_u_w2":
             a, b = np.log10(np.maximum(a, 1e-300)), np.log10(np.maximum(b, 1e-300))
         spread = max(float(np.ptp(b)), 1e-12)
         terms.append((np.sqrt(np.mean((a - b) ** 2)) / spread) ** 2)
@@ -284,22 +335,23 @@ def fig4_profiles(dem_ds, cont, fits, path):
     dem, se = dem_fields(dem_ds)
     y = dem_ds["y_over_h"].values
     fig, axes = plt.subplots(1, 3, figsize=(14, 4.8), sharey=True)
-    titles = {"area_fraction": "solids area fraction", "u_over_U_w": "u / U_w", "theta_over_U_w2": "Theta / U_w^2"}
+    titles = {"eps_s": "solids fraction eps_s (DEM: area fraction)", "u_over_u_w": "u / u_w",
+              "theta_over_u_w2": "Theta / u_w^2"}
     for ax, field in zip(axes, FIELDS):
         ax.fill_betweenx(y, dem[field] - 2 * se[field], dem[field] + 2 * se[field], color="0.8")
         ax.plot(dem[field], y, "ko", ms=3, label="DEM")
         for k, (model, ds) in enumerate(cont.items()):
             case = json.loads(ds.attrs["case"])
             u_w = case["geometry"]["u_w"]
-            scale = {"area_fraction": 1.0, "u_over_U_w": u_w, "theta_over_U_w2": u_w**2}[field]
-            var = {"area_fraction": "eps", "u_over_U_w": "u", "theta_over_U_w2": "theta"}[field]
+            scale = {"eps_s": 1.0, "u_over_u_w": u_w, "theta_over_u_w2": u_w**2}[field]
+            var = {"eps_s": "eps_s", "u_over_u_w": "u", "theta_over_u_w2": "theta"}[field]
             yc = ds["y_over_h"].values
             ax.plot(ds[var].values / scale, yc, f"C{k}-", label=f"{LABEL[model]}, phi = {case['wall']['phi']:g}")
             if model in fits and fits[model]["dataset"] is not None:
                 dsf = fits[model]["dataset"]
                 ax.plot(dsf[var].values / scale, dsf["y_over_h"].values, f"C{k}--",
                         label=f"{LABEL[model]}, fitted phi = {fits[model]['phi']:.3g}")
-        if field == "theta_over_U_w2":
+        if field == "theta_over_u_w2":
             ax.set_xscale("log")
         ax.set_xlabel(titles[field])
         ax.grid(alpha=0.3)

@@ -23,7 +23,7 @@ def save_figure(fig, path) -> Path:
 
 
 def couette_profiles_figure(datasets: dict, path) -> Path:
-    """eps, u/U_w and Theta/U_w^2 against y/h for each continuum Dataset in ``datasets``."""
+    """eps_s, u/u_w and Theta/u_w^2 against y/h for each continuum Dataset in ``datasets``."""
     import json
 
     fig, axes = plt.subplots(1, 3, figsize=(13, 4.2), sharey=True)
@@ -32,12 +32,12 @@ def couette_profiles_figure(datasets: dict, path) -> Path:
         u_w = case.get("geometry", {}).get("u_w", float(abs(ds["u"]).max()))
         y = ds["y_over_h"].values
         label = LABELS.get(name, name)
-        axes[0].plot(ds["eps"].values, y, label=label)
+        axes[0].plot(ds["eps_s"].values, y, label=label)
         axes[1].plot(ds["u"].values / u_w, y, label=label)
         axes[2].semilogx(ds["theta"].values / u_w**2, y, label=label)
-    axes[0].set_xlabel("solids fraction eps")
-    axes[1].set_xlabel("u / U_w")
-    axes[2].set_xlabel("Theta / U_w^2")
+    axes[0].set_xlabel("solids fraction eps_s")
+    axes[1].set_xlabel("u / u_w")
+    axes[2].set_xlabel("Theta / u_w^2")
     axes[0].set_ylabel("y / h")
     for ax in axes:
         ax.grid(alpha=0.3)

@@ -130,16 +130,16 @@ def couette_section(study):
         lines.append(f"| {r['model']} | {r['field']} | {r['region']} | {_fmt(r['rms'], '.3g')} | "
                      f"{_fmt(r['max_abs'], '.3g')} | {_fmt(r['rms_in_se'], '.3g')} |")
     lines += ["", f"The paper: {PAPER_COUETTE}.", ""]
-    dem_nu = study.dem["area_fraction"].values
+    dem_eps = study.dem["eps_s"].values
     y = study.dem["y_over_h"].values
     core = np.abs(y - 0.5) < cs.CORE
-    reading = [f"DEM core area fraction {_fmt(float(np.mean(dem_nu[core])), '.3f')}, "
-               f"wall-bin {_fmt(float(dem_nu[0]), '.3f')} / {_fmt(float(dem_nu[-1]), '.3f')}."]
+    reading = [f"DEM core solids (area) fraction {_fmt(float(np.mean(dem_eps[core])), '.3f')}, "
+               f"wall-bin {_fmt(float(dem_eps[0]), '.3f')} / {_fmt(float(dem_eps[-1]), '.3f')}."]
     for model, ds in study.continuum.items():
-        eps = ds["eps"].values
+        eps = ds["eps_s"].values
         eps_max = json.loads(ds.attrs["case"])["frictional"]["eps_max"]
         packed = float(np.mean(eps >= eps_max - 0.005))
-        reading.append(f"{cs.LABEL[model]}: largest eps {_fmt(float(eps.max()), '.3f')}, "
+        reading.append(f"{cs.LABEL[model]}: largest eps_s {_fmt(float(eps.max()), '.3f')}, "
                        f"{_fmt(100 * packed, '.0f')} % of the gap within 0.005 of eps_max = {eps_max}; "
                        f"misfit score S = {_fmt(study.scores[model], '.3f')}.")
     better = min(study.scores, key=study.scores.get)
@@ -149,11 +149,11 @@ def couette_section(study):
         fit_rows = {r["field"]: r for r in study.rows if r["model"] == f"{cs.LABEL[model]} (phi fit)" and r["region"] == "core"}
         txt = (f"Specularity fit, {cs.LABEL[model]}: phi = {_fmt(f['phi'], '.3g')} (from {f['phi_before']:g}) "
                f"takes S from {_fmt(f['score_before'], '.3f')} to {_fmt(f['score'], '.3f')}")
-        if "area_fraction" in core_rows and "area_fraction" in fit_rows:
-            before, after = core_rows["area_fraction"]["rms"], fit_rows["area_fraction"]["rms"]
-            txt += f"; the core area-fraction RMS goes from {_fmt(before, '.3f')} to {_fmt(after, '.3f')}"
+        if "eps_s" in core_rows and "eps_s" in fit_rows:
+            before, after = core_rows["eps_s"]["rms"], fit_rows["eps_s"]["rms"]
+            txt += f"; the core eps_s RMS goes from {_fmt(before, '.3f')} to {_fmt(after, '.3f')}"
             if after > 0.5 * before:
-                eps_core = float(np.max(study.continuum[model]["eps"].values))
+                eps_core = float(np.max(study.continuum[model]["eps_s"].values))
                 txt += (", so most of the core density misfit is no wall effect and no phi removes it"
                         + (f" (S-R-O has no friction below eps_max and packs its core to {eps_core:.3f})"
                            if model == "schaeffer" else ""))
