@@ -1,4 +1,4 @@
-"""Steady 1D granular Couette flow between plates at y = 0 (moving at -U_w) and y = h (+U_w).
+"""Steady 1D granular Couette flow between plates at y = 0 (moving at -u_w) and y = h (+u_w).
 
 Gravity-free, solids in vacuum, fully developed in x (paper figs 3-4, docs/physics.md#couette-case).
 With no mean normal velocity the steady equations are (docs/numerics.md#couette-solver)
@@ -191,7 +191,7 @@ def jacobian(problem: CouetteProblem, x: np.ndarray, base: Evaluation) -> sp.csc
     Node j's rows depend on u and Theta at j-1, j, j+1 and on ln P; perturbing every third
     node at once recovers three columns per residual evaluation. The velocity step is tiny
     and absolute (plug regions have du ~ 1e-7 m/s per cell, docs/numerics.md#couette-solver); ln Theta
-    and ln P steps are relative by construction (1e-11 U_w still changes a plug face stress
+    and ln P steps are relative by construction (1e-11 u_w still changes a plug face stress
     by some 1e-2 Pa against a round-off of 1e-13 Pa). The mass row is exact: it depends on node
     j only through eps_j.
     """
@@ -236,7 +236,7 @@ def masses(problem: CouetteProblem, ev: Evaluation) -> np.ndarray:
 
 
 def initial_guess(problem: CouetteProblem, theta0: float | None = None) -> np.ndarray:
-    """Uniform eps = eps_mean and Theta, linear u between +-U_w/2."""
+    """Uniform eps = eps_mean and Theta, linear u between +-u_w/2."""
     pb = problem
     theta0 = (0.1 * pb.u_w) ** 2 if theta0 is None else theta0
     m = pb.n_cells + 1
@@ -247,7 +247,7 @@ def initial_guess(problem: CouetteProblem, theta0: float | None = None) -> np.nd
 
 def _limit_step(problem, dx, max_dlog=1.0):
     """Scale a step so no ln Theta or ln P changes by more than ``max_dlog`` and no u by more
-    than U_w (keeps the iterate in the basin while far from the solution)."""
+    than u_w (keeps the iterate in the basin while far from the solution)."""
     m = problem.n_cells + 1
     big = max(np.max(np.abs(dx[m:])) / max_dlog, np.max(np.abs(dx[:m])) / problem.u_w, 1.0)
     return dx / big

@@ -11,7 +11,7 @@ m(y) = int_0^y eps dy, and the unknown parameters are the shear stress tau and l
     dm/dy      = eps,   the root of p_s(eps, Theta) + p_f(eps) = P
 
 Boundary conditions (Johnson-Jackson, docs/physics.md#johnson-jackson; n is the bed's outward normal):
-y = 0: tau = tau_w(u + U_w), -F = Q_w, m = 0; y = h: tau = -tau_w(u - U_w), F = Q_w,
+y = 0: tau = tau_w(u + u_w), -F = Q_w, m = 0; y = h: tau = -tau_w(u - u_w), F = Q_w,
 m = eps_mean h. Both roots are found by bisection on monotone functions (60 halvings: to
 the last bit of a double), vectorised over the collocation mesh.
 """
