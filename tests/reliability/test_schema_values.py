@@ -113,7 +113,7 @@ def _base_argv(words, folder):
 
 def test_every_numeric_flag(in_tmp, capsys):
     flags = _numeric_flags()
-    assert {f for _, f, _ in flags} >= {"--eps", "--div-v", "--cap", "--U-w", "--skip", "--n-bins", "--steps"}
+    assert {f for _, f, _ in flags} >= {"--eps", "--div-v", "--cap", "--u-w", "--skip", "--n-bins", "--steps"}
     failures = []
     for words, flag, typ in flags:
         is_int = typ is int
@@ -127,7 +127,7 @@ def test_every_numeric_flag(in_tmp, capsys):
 
 
 @pytest.mark.parametrize("flags, flag", [
-    (["--skip=-1"], "--skip"), (["--U-w=0"], "--U-w"), (["--U-w=-10"], "--U-w"), (["--n-bins=0"], "--n-bins"),
+    (["--skip=-1"], "--skip"), (["--u-w=0"], "--u-w"), (["--u-w=-10"], "--u-w"), (["--n-bins=0"], "--n-bins"),
     (["--blocks=1"], "--blocks"), (["--skip=2"], "--skip"),
 ])
 def test_import_lammps_out_of_range_numbers(in_tmp, capsys, flags, flag):

@@ -102,7 +102,7 @@ def test_couette_runs_the_foreign_closure(registered):
     ref = _couette("cases/couette_sro.toml")
     fr = granflow.load_case("cases/couette_sro.toml").frictional
     same = _couette("cases/couette_sro.toml", {"model": NAME, "mu_c": SRO_ANGLE, "eps_max": fr.eps_max, "gdot0": fr.gdot0})
-    for k in ("eps", "u", "theta"):
+    for k in ("eps_s", "u", "theta"):
         np.testing.assert_allclose(same[k].values, ref[k].values, rtol=1e-8, atol=1e-12 * float(np.abs(ref[k]).max()))
     stiffer = _couette("cases/couette_sro.toml", {"model": NAME, "mu_c": 3 * SRO_ANGLE, "eps_max": fr.eps_max,
                                                   "gdot0": fr.gdot0})
