@@ -6,20 +6,20 @@
 
 Smoke run (a minute): ``--strain 0.2 --samples 20 --blocks 4 --develop-strain 1
 --settle-strain 0.1 --no-append --inertia disk`` (the two codes then still share one trajectory,
-so every difference is ~0). ``--quick`` compares at the quick stiffness 1e3 (U_w/d)^2 instead
+so every difference is ~0). ``--quick`` compares at the quick stiffness 1e3 (u_w/d)^2 instead
 (9x fewer steps per strain unit, the same code paths).
 
 For each inertia: the paper's shear cell (1528 disks, k/m = 8e10 1/s^2, dt = t_c/50) is
 developed once (``--develop-strain`` units at the quick stiffness, then ``--settle-strain``
 at the paper's; cached under benchmarks/_work/). From that one state (seed 0), or that state
-with a velocity noise of 1e-6 U_w per component (seed k > 0), granflow and LAMMPS (the input
+with a velocity noise of 1e-6 u_w per component (seed k > 0), granflow and LAMMPS (the input
 ``granflow.dem.lammps`` exports, ``lmp`` serial) each run ``--strain`` strain units
-(strain = 2 U_w t / h) side by side, one core each. Both start with a zero contact history
+(strain = 2 u_w t / h) side by side, one core each. Both start with a zero contact history
 (the data file carries none) and a setup force call without history update.
 
 Both are measured the same way, by the same code, from snapshots at the same steps (full-step
 velocities; LAMMPS's from ``dump custom``): translational and rotational kinetic energy
-(0.5 m v^2 and 0.5 I omega^2 with the run's own I = 2/5 or 1/2 m r^2, in m U_w^2), the area
+(0.5 m v^2 and 0.5 I omega^2 with the run's own I = 2/5 or 1/2 m r^2, in m u_w^2), the area
 fraction, u and Theta profiles (``ProfileAccumulator``: Theta translational, about the bin's
 time-averaged mean), and the wall shear and normal stresses (force on each wall per unit
 length averaged over every step; LAMMPS's from the walls' ``contacts`` output through
@@ -61,7 +61,7 @@ N_BINS = 40
 
 def fresh(p: ShearCellParams, x, y, vx, vy, om) -> DEMSystem:
     """A system at ``p`` from positions and velocities, zero history (as a LAMMPS read_data)."""
-    box = Box(L=p.L, Ly=p.h, walls=True, periodic_y=False, U_lo=-p.U_w, U_hi=p.U_w)
+    box = Box(L=p.L, Ly=p.h, walls=True, periodic_y=False, U_lo=-p.u_w, U_hi=p.u_w)
     return DEMSystem(x, y, vx, vy, om, 0.5 * p.d, p.mass, box, p.law, p.dt, p.skin_over_d * p.d,
                      inertia=p.inertia)
 
@@ -101,7 +101,7 @@ class Measure:
         """wall_mean: mean forces of the walls on the particles (fx_lo, fy_lo, fx_hi, fy_hi)
         over the steps since the last snapshot."""
         p = self.p
-        unit = p.mass * p.U_w**2
+        unit = p.mass * p.u_w**2
         self.series["ke_trans"].append(0.5 * np.sum(m * (vx**2 + vy**2)) / unit)
         self.series["ke_rot"].append(0.5 * np.sum(self.k_rot * m * r**2 * om**2) / unit)
         fxlo, fylo, fxhi, fyhi = wall_mean
@@ -223,11 +223,11 @@ def compare(g, lm, p, controls=None):
     by no more than each code's own halves differ from each other is not a code difference."""
     lines = []
     ok = True
-    U2 = p.U_w**2
-    names = {"ke_trans": "KE_trans/(m U_w^2)", "ke_rot": "KE_rot/(m U_w^2)",
+    U2 = p.u_w**2
+    names = {"ke_trans": "KE_trans/(m u_w^2)", "ke_rot": "KE_rot/(m u_w^2)",
              "tau_top": "tau_top [N/m]", "tau_bottom": "tau_bottom [N/m]",
              "sigma_top": "sigma_top [N/m]", "sigma_bottom": "sigma_bottom [N/m]",
-             "core_nu": "core nu", "core_theta": "core Theta/U_w^2"}
+             "core_nu": "core nu", "core_theta": "core Theta/u_w^2"}
     for k in SCALARS + ("core_nu", "core_theta"):
         (a, sa), (b, sb) = g[k], lm[k]
         if k == "core_theta":
@@ -264,14 +264,14 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--strain", type=float, default=100.0, help="strain units each code runs")
     ap.add_argument("--seeds", type=int, default=1,
-                    help="runs per code: seed 0 the developed state, k > 0 it plus 1e-6 U_w noise")
+                    help="runs per code: seed 0 the developed state, k > 0 it plus 1e-6 u_w noise")
     ap.add_argument("--inertia", default="sphere,disk", help="comma list of sphere, disk")
     ap.add_argument("--develop-strain", type=float, default=150.0,
                     help="strain units of development at the quick stiffness")
     ap.add_argument("--settle-strain", type=float, default=10.0,
                     help="then strain units at the paper stiffness before the runs")
     ap.add_argument("--quick", action="store_true",
-                    help="run the comparison at the quick stiffness k/m = 1e3 (U_w/d)^2 (9x fewer "
+                    help="run the comparison at the quick stiffness k/m = 1e3 (u_w/d)^2 (9x fewer "
                          "steps per strain unit) instead of the paper's")
     ap.add_argument("--samples", type=int, default=400, help="snapshots per run")
     ap.add_argument("--blocks", type=int, default=20, help="blocks per run for the errors")
@@ -314,8 +314,8 @@ def main(argv=None):
             st = dict(base)
             if seed > 0:
                 rng = np.random.default_rng(seed)
-                st["vx"] = st["vx"] + 1e-6 * p.U_w * rng.standard_normal(st["vx"].size)
-                st["vy"] = st["vy"] + 1e-6 * p.U_w * rng.standard_normal(st["vy"].size)
+                st["vx"] = st["vx"] + 1e-6 * p.u_w * rng.standard_normal(st["vx"].size)
+                st["vy"] = st["vy"] + 1e-6 * p.u_w * rng.standard_normal(st["vy"].size)
             d = WORK / f"equiv_lammps_{inertia}_{seed}{'_quick' if args.quick else ''}"
             proc, t0 = start_lammps(st, p, steps, every, d)
             g = Measure(p, per_block)

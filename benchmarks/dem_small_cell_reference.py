@@ -3,12 +3,12 @@
     python benchmarks/dem_small_cell_reference.py [--seeds 24]
 
 The small soft shear cell of the test (12 x 12 d, area fraction 0.7, 128 disks, quick stiffness
-k/m = 1e3 (U_w/d)^2, disk inertia, initial velocities 0.3 U_w) is made by
+k/m = 1e3 (u_w/d)^2, disk inertia, initial velocities 0.3 u_w) is made by
 ``granflow.dem.cases.shear_cell`` for each seed (a lattice and Gaussian velocities from numpy's
 generator: no engine arithmetic involved), exported with ``granflow.dem.lammps`` and run by
 LAMMPS (``lmp``) for ``STRAIN`` strain units. Per seed it stores the means over the window
 (strain ``FROM`` to ``STRAIN``) of the translational and rotational kinetic energy (snapshots at
-every strain unit, in m U_w^2) and of the top and bottom walls' shear and normal stresses
+every strain unit, in m u_w^2) and of the top and bottom walls' shear and normal stresses
 (every step, N/m), measured by benchmarks/dem_equivalence.py's ``Measure`` from the dumps and
 the walls' ``contacts`` output. Writes tests/validation/data/dem_small_cell_lammps.json.
 """
@@ -38,8 +38,8 @@ KEYS = ("ke_trans", "ke_rot", "tau_top", "tau_bottom", "sigma_top", "sigma_botto
 
 def cell(seed):
     """The test's cell for one seed (the test builds the same one)."""
-    return quick_preset(ShearCellParams(h_over_d=12, L_over_d=12, nu=0.7, inertia="disk",
-                                        v0_over_U=0.3, seed=seed))
+    return quick_preset(ShearCellParams(h=0.12, L=0.12, eps_mean=0.7, inertia="disk",
+                                        v0_over_u_w=0.3, seed=seed))
 
 
 def steps_per_strain(p):
@@ -71,7 +71,7 @@ def main(argv=None):
     out = {
         "what": ("LAMMPS (lmp 29Sep2021, serial) runs of the small soft shear cell of "
                  "tests/validation/test_dem_statistics_vs_lammps.py, seeds 1..N; per seed the "
-                 f"means over strain {FROM}-{STRAIN} of KE_trans, KE_rot (m U_w^2, snapshots at "
+                 f"means over strain {FROM}-{STRAIN} of KE_trans, KE_rot (m u_w^2, snapshots at "
                  "each strain unit) and the wall stresses (N/m, every step)"),
         "made_by": "python benchmarks/dem_small_cell_reference.py " + " ".join(argv or sys.argv[1:]),
         "git_commit": commit, "machine": platform.machine(),

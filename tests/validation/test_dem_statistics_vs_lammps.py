@@ -1,7 +1,7 @@
 """granflow's DEM is statistically LAMMPS's on a small soft shear cell (issue 19).
 
-The cell: 12 x 12 d, area fraction 0.7 (128 disks), quick stiffness k/m = 1e3 (U_w/d)^2, disk
-inertia, walls at -/+ U_w, started from ``shear_cell``'s lattice with 0.3 U_w velocities (a pure
+The cell: 12 x 12 d, area fraction 0.7 (128 disks), quick stiffness k/m = 1e3 (u_w/d)^2, disk
+inertia, walls at -/+ u_w, started from ``shear_cell``'s lattice with 0.3 u_w velocities (a pure
 numpy construction, so granflow and LAMMPS start from the same state whatever the engine's
 round-off). Per seed the measured means are over strain 2-20 (85 200 steps; the trajectories
 of the two codes separate well before the end, as chaotic dynamics do): translational and
@@ -38,8 +38,8 @@ KEYS = ("ke_trans", "ke_rot", "tau_top", "tau_bottom", "sigma_top", "sigma_botto
 
 def cell(seed, **change):
     """The cell of benchmarks/dem_small_cell_reference.py (``cell``), optionally changed."""
-    p = quick_preset(ShearCellParams(h_over_d=12, L_over_d=12, nu=0.7, inertia="disk",
-                                     v0_over_U=0.3, seed=seed))
+    p = quick_preset(ShearCellParams(h=0.12, L=0.12, eps_mean=0.7, inertia="disk",
+                                     v0_over_u_w=0.3, seed=seed))
     return replace(p, **change)
 
 
@@ -47,7 +47,7 @@ def granflow_means(p, strain, from_strain):
     """Per-quantity means over strain units from_strain+1 .. strain (as the reference)."""
     s = shear_cell(p)
     spu = int(round(1.0 / p.strain_rate / p.dt))
-    unit = p.mass * p.U_w**2
+    unit = p.mass * p.u_w**2
     series = {k: [] for k in KEYS}
     for _ in range(strain):
         s.acc[:] = 0.0

@@ -370,7 +370,7 @@ def _main(argv=None):
         with np.load(args.state) as f:
             s = {k: f[k] for k in ("x", "y", "vx", "vy", "omega")}
         field = s.__getitem__
-        box = shear_cell(replace(p, nu=0.01)).box
+        box = shear_cell(replace(p, eps_mean=0.01)).box
     else:
         q = quick_preset(p)
         sq = shear_cell(q)

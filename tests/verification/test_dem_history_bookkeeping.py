@@ -17,8 +17,8 @@ from .dem_bookkeeping import Mismatch, check_run
 
 
 def _cell(skin_over_d=0.02):
-    p = quick_preset(ShearCellParams(h_over_d=12, L_over_d=12, nu=0.7, inertia="disk",
-                                     v0_over_U=0.3, seed=3, skin_over_d=skin_over_d))
+    p = quick_preset(ShearCellParams(h=0.12, L=0.12, eps_mean=0.7, inertia="disk",
+                                     v0_over_u_w=0.3, seed=3, skin_over_d=skin_over_d))
     s = shear_cell(p)
     s.run(20000)  # leave the lattice: dense, sheared, sliding contacts and wall contacts
     return s

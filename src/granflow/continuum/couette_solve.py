@@ -24,7 +24,7 @@ from granflow.continuum.couette1d import (CouetteProblem, Evaluation, evaluate, 
 
 def _limit_step(problem, dx, max_dlog=1.0):
     """Scale a step so no ln Theta or ln P changes by more than ``max_dlog`` and no u by more
-    than U_w (keeps the iterate in the basin while far from the solution)."""
+    than u_w (keeps the iterate in the basin while far from the solution)."""
     m = problem.n_cells + 1
     big = max(np.max(np.abs(dx[m:])) / max_dlog, np.max(np.abs(dx[:m])) / problem.u_w, 1.0)
     return dx / big
