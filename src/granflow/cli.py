@@ -1,6 +1,9 @@
 """Command line: a thin layer that parses, calls the API and prints. No physics here.
 
 Bad input of any kind ends with one line on stderr and exit code 2, and nothing written.
+A run that fails (``RunAborted``) ends with one line and exit code 3, a Ctrl-C during a run
+(``RunInterrupted``) with one line and exit code 130; both name the checkpoint saved and the
+time ``--resume`` continues from.
 """
 from __future__ import annotations
 
@@ -12,7 +15,7 @@ from pathlib import Path
 
 from pydantic import ValidationError
 
-from granflow.errors import InputError, RunAborted
+from granflow.errors import InputError, RunAborted, RunInterrupted
 from granflow.io.numbers import finite_float, parse_finite
 
 
@@ -295,10 +298,18 @@ def main(argv: list[str] | None = None) -> int:
         print(f"granflow: error: {exc}", file=sys.stderr)
         return 2
     except RunAborted as exc:
-        print(f"granflow: run stopped: {exc}", file=sys.stderr)
+        print(f"granflow: run stopped: {exc}; {exc.saved_text('the last good state', '--resume')}", file=sys.stderr)
         return 3
+    except RunInterrupted as exc:
+        print(f"granflow: {exc}; {exc.saved_text('the state reached', '--resume')}", file=sys.stderr)
+        return 130
     except KeyboardInterrupt:
-        print("granflow: interrupted", file=sys.stderr)
+        print("granflow: interrupted (outside a run's steps: nothing saved)", file=sys.stderr)
+        return 130
+    except SystemError as exc:  # a Ctrl-C that ended a compiled call outside a run's handler
+        if not any(isinstance(e, KeyboardInterrupt) for e in (exc.__cause__, exc.__context__)):
+            raise
+        print("granflow: interrupted (outside a run's steps: nothing saved)", file=sys.stderr)
         return 130
 
 

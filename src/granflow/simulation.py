@@ -21,19 +21,68 @@ Output writers (``granflow.runs.writers``: objects with ``due(model)``, ``write(
 ``state()``, ``load_state(state)``, ``flush()``) are passed as ``writers``: the loop asks each
 after every step, and a checkpoint holds the model state plus each writer's own small state
 (its record count), never the output history.
+
+Failures and Ctrl-C. A step that raises a model failure (``RuntimeError``, e.g. the bin's
+"time step fell below dt_min", or an ``ArithmeticError``) and a state that fails
+``model.check()`` stop the run with ``RunAborted``; a Ctrl-C (``request_interrupt()``, called
+by the run layer's SIGINT handler, or a ``KeyboardInterrupt`` inside a step) stops it with
+``RunInterrupted``. Either way the loop first saves a state it can continue from as the
+run's checkpoint (``checkpoint_dir/checkpoint.npz``, where ``resume()`` looks): on a failure
+the last good state, on an interrupt the state reached, each with the writers' record counts
+of that same state.
 """
 from __future__ import annotations
 
 import copy
+import threading
 import time as _time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
 
-from granflow.errors import RunAborted
+from granflow.errors import RunAborted, RunInterrupted
 
 CHECKPOINT_NAME = "checkpoint.npz"
-LAST_GOOD_NAME = "last_good.npz"
+
+# --------------------------------------------------------------------------- Ctrl-C
+_INTERRUPT = threading.Event()
+
+
+def request_interrupt() -> None:
+    """Ask every running loop to save a checkpoint and stop after its current step."""
+    _INTERRUPT.set()
+
+
+def clear_interrupt() -> None:
+    _INTERRUPT.clear()
+
+
+def interrupt_requested() -> bool:
+    return _INTERRUPT.is_set()
+
+
+def where(time: float, iteration: int) -> str:
+    """'t = ... s, iteration ...': how every message of the loop names a state."""
+    return f"t = {time:.6g} s, iteration {iteration}"
+
+
+def _step_failure(exc: BaseException) -> bool:
+    """Is ``exc``, raised by ``model.step()``, the model failing (not a bug in the code)?"""
+    if isinstance(exc, (RunAborted, RecursionError, NotImplementedError)):
+        return False
+    import numpy as np
+
+    return isinstance(exc, (RuntimeError, ArithmeticError, np.linalg.LinAlgError))
+
+
+def _interrupt_in(exc: BaseException) -> bool:
+    """A KeyboardInterrupt, or the SystemError a compiled call turns one into."""
+    seen = exc
+    while seen is not None:
+        if isinstance(seen, KeyboardInterrupt):
+            return True
+        seen = seen.__cause__ or seen.__context__
+    return False
 
 
 # --------------------------------------------------------------------------- schedules
@@ -134,20 +183,22 @@ class Simulation:
     def checkpoint_path(self) -> Path | None:
         return None if self.checkpoint_dir is None else Path(self.checkpoint_dir) / CHECKPOINT_NAME
 
-    def write_checkpoint(self, state: dict | None = None, name: str = CHECKPOINT_NAME) -> Path | None:
-        """Save the model state (or ``state``) atomically into ``checkpoint_dir``."""
+    def _capture(self, model_state: dict | None = None) -> tuple[dict, dict]:
+        """A copy of the model state (or ``model_state``, already copied) with the writers'
+        record counts, and when it is."""
+        state = copy.deepcopy(dict(self.model.state())) if model_state is None else model_state
+        for w in self.writers:
+            state.update(w.state())
+        return state, {"time": float(self.model.time), "iteration": int(self.model.iteration)}
+
+    def write_checkpoint(self, saved: tuple[dict, dict] | None = None) -> Path | None:
+        """Save the current state (or ``saved``, from ``_capture``) atomically as the checkpoint."""
         if self.checkpoint_dir is None:
             return None
         from granflow.io.checkpoint import save_checkpoint
 
-        if state is None:
-            state = dict(self.model.state())
-            for w in self.writers:
-                state.update(w.state())
-            when = {"time": float(self.model.time), "iteration": int(self.model.iteration)}
-        else:  # an earlier state (the last good one): say when it was, not when it was saved
-            when = {k: (float(state[k]) if k == "time" else int(state[k])) for k in ("time", "iteration") if k in state}
-        return save_checkpoint(Path(self.checkpoint_dir) / name, state, {**self.meta, **when})
+        state, when = saved if saved is not None else self._capture()
+        return save_checkpoint(Path(self.checkpoint_dir) / CHECKPOINT_NAME, state, {**self.meta, **when})
 
     def resume(self) -> bool:
         """Load the checkpoint from ``checkpoint_dir`` if there is one; True if loaded.
@@ -182,35 +233,71 @@ class Simulation:
             return "wall_time_limit"
         return ""
 
-    def _guard(self) -> None:
+    def _fail(self, problem: str):
+        """Save the last good state as the checkpoint and stop with ``RunAborted``."""
+        for w in self.writers:
+            w.flush()
+        state, when = self._last_good
+        saved = self.write_checkpoint(self._last_good)
+        raise RunAborted(f"{problem}", saved, when["time"], when["iteration"])
+
+    def _interrupted(self, saved_state=None):
+        """Save the current state (or ``saved_state``) as the checkpoint, stop with ``RunInterrupted``."""
+        for w in self.writers:
+            w.flush()
+        state, when = saved_state if saved_state is not None else self._capture()
+        saved = self.write_checkpoint((state, when))
+        raise RunInterrupted(f"interrupted at {where(when['time'], when['iteration'])}", saved,
+                             when["time"], when["iteration"])
+
+    def _check(self) -> bool:
+        """Run ``model.check()``; stop the run (``_fail``) if the state is not healthy."""
         problem = self.model.check()
-        if problem is None:
-            self._last_good = copy.deepcopy(self.model.state())
-            return
-        saved = None
-        if self._last_good is not None:
-            saved = self.write_checkpoint(self._last_good, LAST_GOOD_NAME)
-        where = f"; last good state saved to {saved}" if saved else ""
-        raise RunAborted(f"{problem} at iteration {self.model.iteration}, t = {self.model.time:.6g} s{where}")
+        if problem is not None:
+            self._fail(f"{problem} at {where(self.model.time, self.model.iteration)}")
+        return True
+
+    def _step(self) -> None:
+        m = self.model
+        t, it = m.time, m.iteration
+        try:
+            m.step()
+        except BaseException as exc:  # noqa: BLE001 - sorted below; anything else propagates
+            if _interrupt_in(exc):
+                self._interrupted(self._last_good)
+            if not _step_failure(exc):
+                raise
+            text = (str(exc) or type(exc).__name__).splitlines()[0]
+            self._fail(f"{text} (in the step from {where(t, it)})")
 
     def run(self) -> "Simulation":
-        """Step until a stop criterion holds; return self (``stop_reason`` says which)."""
+        """Step until a stop criterion holds; return self (``stop_reason`` says which).
+
+        Raises ``RunAborted`` on a failure and ``RunInterrupted`` on Ctrl-C, each after saving
+        the checkpoint (see the module docstring).
+        """
         t0 = _time.perf_counter()
-        self._last_good = copy.deepcopy(self.model.state())
+        self._last_good = self._capture()
         bar = _Progress(self) if self.progress else None
         try:
             while not (reason := self._done(t0)):
-                self.model.step()
-                if self.guard_schedule.due(self):
-                    self._guard()
+                self._step()
+                checked = self.guard_schedule.due(self) and self._check()
+                good = copy.deepcopy(dict(self.model.state())) if checked else None
                 for w in self.writers:
                     if w.due(self.model):
                         w.write(self.model)
+                if checked:  # the healthy state and the records taken of it
+                    self._last_good = self._capture(good)
                 for schedule, func in self.callbacks:
                     if schedule.due(self):
                         func(self)
+                if interrupt_requested():
+                    if not checked:
+                        self._check()
+                    self._interrupted(self._last_good if checked else None)
                 if self.checkpoint_dir is not None and self.checkpoint_schedule.due(self):
-                    self.write_checkpoint()
+                    self.write_checkpoint(self._last_good if checked else None)
                 if bar:
                     bar.update()
         finally:
@@ -219,7 +306,7 @@ class Simulation:
             if bar:
                 bar.close()
             self.wall_time += _time.perf_counter() - t0
-        self._guard()
+        self._check()
         self.stop_reason = reason
         if self.checkpoint_dir is not None:
             self.write_checkpoint()

@@ -56,9 +56,9 @@ def test_time_interval_fires_each_period():
 def test_nan_guard_saves_last_good_state(tmp_path):
     m = Decay(nan_at=5)
     sim = Simulation(m, stop_iteration=20, checkpoint_dir=tmp_path)
-    with pytest.raises(RunAborted, match="non-finite x at iteration 5"):
+    with pytest.raises(RunAborted, match=r"non-finite x at t = \S+ s, iteration 5"):
         sim.run()
-    state, meta = load_checkpoint(tmp_path / "last_good.npz")
+    state, meta = load_checkpoint(tmp_path / "checkpoint.npz")
     assert meta["iteration"] == 4
     assert int(state["iteration"]) == 4 and np.all(np.isfinite(state["x"]))
     np.testing.assert_allclose(state["x"], 0.9**4)

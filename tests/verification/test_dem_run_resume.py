@@ -84,7 +84,7 @@ def test_dem_nan_stops_the_run_with_last_good_state(tmp_path):
     sim.add_callback(IterationInterval(1), poison)
     with pytest.raises(RunAborted, match="non-finite"):
         sim.run()
-    assert (tmp_path / "last_good.npz").exists()
+    assert (tmp_path / "checkpoint.npz").exists()
 
 
 DEVELOP = ["geometry.h_over_d=10", "geometry.L_over_d=10", "geometry.nu=0.65",

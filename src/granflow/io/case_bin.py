@@ -92,6 +92,7 @@ class BinOutput(Frozen):
     snapshot_interval: float = Field(0.25, gt=0.0, description="eps and velocity snapshots [s]")
     plateau_min: float = Field(0.5, gt=0.0, description="shortest plateau accepted [s]")
     plateau_tol: float = Field(0.05, gt=0.0, lt=1.0, description="plateau: relative drift and scatter of W below this [-]")
+    checkpoint_wall_s: float = Field(60.0, gt=0.0, description="wall seconds between checkpoints [s]")
 
 
 @register_case_kind

@@ -14,6 +14,7 @@ import hashlib
 import importlib
 import shutil
 import sys
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
@@ -32,6 +33,8 @@ class RunOptions:
     checkpoint_dir: Path | None = None
     resume: bool = False
     quiet: bool = True
+    #: say where a resume continues from (or that there was nothing to resume) even when quiet
+    say_resume: bool = False
 
 
 @dataclass
@@ -107,49 +110,128 @@ def checkpoint_meta(case) -> dict:
     return {"case_hash": case_hash(case), "format": CHECKPOINT_FORMAT}
 
 
+def resume_line(options: RunOptions, resumed: bool, model=None) -> None:
+    """Say, on stderr, where a resumed run continues from, or that it found no checkpoint."""
+    from granflow.simulation import CHECKPOINT_NAME, where
+
+    if options.quiet and not options.say_resume:
+        return
+    path = Path(options.checkpoint_dir or ".") / CHECKPOINT_NAME
+    text = (f"resumed from {str(path)!r} at {where(model.time, model.iteration)}" if resumed else
+            f"no checkpoint in {str(options.checkpoint_dir)!r}: starting from the beginning")
+    print(f"granflow: {text}", file=sys.stderr, flush=True)
+
+
+_HANDLER_DEPTH = [0]
+
+
+@contextmanager
+def sigint_saves():
+    """For the duration of a run, Ctrl-C (SIGINT) only sets the loop's interrupt flag: the
+    ``Simulation`` saves a checkpoint after the step it is in and stops with
+    ``RunInterrupted``. A second Ctrl-C stops at once (``KeyboardInterrupt``; the loop still
+    saves its last good state). The previous handler is restored afterwards. Outside the main
+    thread (a study's worker) nothing is installed."""
+    import signal
+    import threading
+
+    from granflow.simulation import clear_interrupt, interrupt_requested, request_interrupt
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum, frame):
+        if interrupt_requested():
+            raise KeyboardInterrupt
+        request_interrupt()
+
+    if _HANDLER_DEPTH[0] == 0:
+        clear_interrupt()
+    previous = signal.signal(signal.SIGINT, handler)
+    _HANDLER_DEPTH[0] += 1
+    try:
+        yield
+    finally:
+        _HANDLER_DEPTH[0] -= 1
+        signal.signal(signal.SIGINT, previous)
+        if _HANDLER_DEPTH[0] == 0:
+            clear_interrupt()
+
+
 def run_case(case, options: RunOptions = RunOptions()):
-    """Run ``case`` (a validated case model) and return its result Dataset with provenance."""
+    """Run ``case`` (a validated case model) and return its result Dataset with provenance.
+
+    Raises ``RunAborted`` (a failure) or ``RunInterrupted`` (Ctrl-C), each after the run's
+    checkpoint was saved in ``options.checkpoint_dir`` (when given).
+    """
     from granflow.io.netcdf import provenance_attrs
     from granflow.simulation import Simulation
 
     plan = run_spec(case.kind).plan(case, options)
     say = (lambda text: None) if options.quiet else (lambda text: print(text, file=sys.stderr))
-    if plan.solve is not None:
-        ds = plan.solve()
-    else:
-        sim = Simulation(plan.model, checkpoint_dir=options.checkpoint_dir, checkpoint_schedule=plan.checkpoint_schedule,
-                         meta=checkpoint_meta(case), progress=not options.quiet, description=plan.description,
-                         writers=plan.writers, **plan.stop)
-        if options.resume:
-            resumed = sim.resume()
-            say(f"resumed at iteration {plan.model.iteration}, t = {plan.model.time:.6g} s" if resumed else
-                f"no checkpoint in {options.checkpoint_dir}: starting from the beginning")
-        for line in plan.notes:
-            say(line)
-        if plan.cost_line is not None:
-            say(plan.cost_line())
-        if not options.quiet:
-            probe = CostProbe(say)
-            sim.add_callback(probe, probe)
-        sim.run()
-        ds = plan.result(sim)
+    with sigint_saves():
+        if plan.solve is not None:
+            ds = plan.solve()
+        else:
+            sim = Simulation(plan.model, checkpoint_dir=options.checkpoint_dir,
+                             checkpoint_schedule=plan.checkpoint_schedule, meta=checkpoint_meta(case),
+                             progress=not options.quiet, description=plan.description, writers=plan.writers,
+                             **plan.stop)
+            if options.resume:
+                resume_line(options, sim.resume(), plan.model)
+            for line in plan.notes:
+                say(line)
+            if plan.cost_line is not None:
+                say(plan.cost_line())
+            if not options.quiet:
+                probe = CostProbe(say)
+                sim.add_callback(probe, probe)
+            sim.run()
+            ds = plan.result(sim)
     ds.attrs = {**provenance_attrs(case), **ds.attrs}
     return ds
+
+
+def refuse_fresh_start(ckpt_dir: Path) -> None:
+    """InputError if ``ckpt_dir`` holds the checkpoint of an unfinished run: a run started
+    without ``--resume`` would overwrite it."""
+    from granflow.simulation import CHECKPOINT_NAME, where
+
+    path = Path(ckpt_dir) / CHECKPOINT_NAME
+    if not (path.exists() or path.is_symlink()):
+        return
+    from granflow.io.checkpoint import load_checkpoint
+
+    try:
+        meta = load_checkpoint(path)[1]
+        at = f" at {where(float(meta['time']), int(meta['iteration']))}"
+    except (InputError, KeyError, TypeError, ValueError):
+        at = " (unreadable)"
+    raise InputError(f"{str(path)!r}: the checkpoint of an unfinished run{at}: continue it with --resume, "
+                     f"or start over by removing {str(Path(ckpt_dir))!r} (or the whole output folder)")
 
 
 def run_to_directory(case, out_dir=None, *, resume=False, quiet=False) -> list[Path]:
     """Run ``case`` and write ``<stem>.nc`` and its figure into ``out_dir`` (default
     ``results/<case name>``). Checkpoints go to ``out_dir/checkpoints`` and are removed after
-    a run that finished; a failed run keeps them (and the last good state) for ``resume``."""
+    a run that finished; a failed or interrupted run keeps them for ``resume``. Without
+    ``resume``, a checkpoint already there is refused (``InputError``) before any work."""
     from granflow.io.netcdf import write_dataset
 
     spec = run_spec(case.kind)
     out_dir = Path(out_dir) if out_dir else Path("results") / case.name
     ckpt = out_dir / "checkpoints"
-    ds = run_case(case, RunOptions(ckpt, resume, quiet))
+    if not resume:
+        refuse_fresh_start(ckpt)
+    ds = run_case(case, RunOptions(ckpt, resume, quiet, say_resume=True))
     paths = [write_dataset(ds, out_dir / f"{spec.stem}.nc")]
     if spec.figure is not None:
-        paths.append(spec.figure(ds, out_dir / f"{spec.stem}.png"))
+        try:
+            paths.append(spec.figure(ds, out_dir / f"{spec.stem}.png"))
+        except BaseException:
+            paths[0].unlink(missing_ok=True)  # no half result; the checkpoint is still there
+            raise
     if ckpt.exists():
         shutil.rmtree(ckpt)
     return paths

@@ -113,8 +113,11 @@ def plan(case, options) -> RunPlan:
         return (f"bin {case.name}: {gr.nx} x {gr.ny} = {gr.nx * gr.ny} cells, t_end = {case.output.t_end} s, "
                 f"dt {num.dt_initial:.0e}..{num.dt_max:.0e} s (adaptive)")
 
+    from granflow.simulation import WallTimeInterval
+
     return RunPlan(model=model, stop={"stop_time": case.output.t_end}, writers=ws, result=result,
-                   cost_line=cost_line, description=f"bin {case.name}")
+                   cost_line=cost_line, checkpoint_schedule=WallTimeInterval(case.output.checkpoint_wall_s),
+                   description=f"bin {case.name}")
 
 
 register_run(RunSpec("bin", plan, stem="bin", figure=figure))

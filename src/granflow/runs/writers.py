@@ -40,6 +40,7 @@ class RecordWriter:
         self.path = None if folder is None else Path(folder) / f"{name}.f64"
         self.rows: list[np.ndarray] = []
         self._fh = None
+        self._continues = False   # True once load_state has taken records from the file
 
     # -- schedule
     def due(self, model) -> bool:
@@ -53,7 +54,10 @@ class RecordWriter:
         if self.path is not None:
             if self._fh is None:
                 self.path.parent.mkdir(parents=True, exist_ok=True)
-                self._fh = open(self.path, "ab")
+                # a run that did not resume starts its file afresh: records left by a run that
+                # was killed before its first checkpoint are not this run's
+                self._fh = open(self.path, "ab" if self._continues else "wb")
+                self._continues = True
             self._fh.write(row.tobytes())
 
     # -- results
@@ -80,6 +84,7 @@ class RecordWriter:
         width = int(state[f"writer_{self.name}_width"])
         self.close()
         self.rows = []
+        self._continues = True
         if count == 0:
             if self.path is not None and self.path.exists():
                 self.path.unlink()
