@@ -301,15 +301,16 @@ def main(argv: list[str] | None = None) -> int:
         print(f"granflow: run stopped: {exc}; {exc.saved_text('the last good state', '--resume')}", file=sys.stderr)
         return 3
     except RunInterrupted as exc:
-        print(f"granflow: {exc}; {exc.saved_text('the state reached', '--resume')}", file=sys.stderr)
+        saved = f"; {exc.saved_text('the state reached', '--resume')}" if exc.saved else ""
+        print(f"granflow: {exc}{saved}", file=sys.stderr)
         return 130
     except KeyboardInterrupt:
-        print("granflow: interrupted (outside a run's steps: nothing saved)", file=sys.stderr)
+        print("granflow: interrupted (not during a run's steps: nothing to save)", file=sys.stderr)
         return 130
     except SystemError as exc:  # a Ctrl-C that ended a compiled call outside a run's handler
         if not any(isinstance(e, KeyboardInterrupt) for e in (exc.__cause__, exc.__context__)):
             raise
-        print("granflow: interrupted (outside a run's steps: nothing saved)", file=sys.stderr)
+        print("granflow: interrupted (not during a run's steps: nothing to save)", file=sys.stderr)
         return 130
 
 

@@ -85,6 +85,15 @@ def _interrupt_in(exc: BaseException) -> bool:
     return False
 
 
+def checkpoint_meta_in(checkpoint_dir) -> dict | None:
+    """The metadata of the checkpoint in ``checkpoint_dir``, or None if there is none."""
+    if checkpoint_dir is None or not (Path(checkpoint_dir) / CHECKPOINT_NAME).exists():
+        return None
+    from granflow.io.checkpoint import load_checkpoint
+
+    return load_checkpoint(Path(checkpoint_dir) / CHECKPOINT_NAME)[1]
+
+
 # --------------------------------------------------------------------------- schedules
 @dataclass
 class IterationInterval:

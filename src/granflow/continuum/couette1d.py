@@ -447,13 +447,16 @@ def solve_newton(problem: CouetteProblem, rtol: float = 1e-10, max_iter: int = 2
 
 
 def solve_march(problem: CouetteProblem, rtol: float = 1e-10, max_steps: int = 2000, progress: bool = False,
-                checkpoint_dir=None, resume: bool = False, meta=None):
+                checkpoint_dir=None, resume: bool = False, meta=None, on_resume=None):
     """The implicit pseudo-time march from a uniform start, driven by the shared Simulation.
 
     S-R-O starts from a strong regularisation gdot0 = 100 1/s, marched to convergence, and
-    is continued down to the case's gdot0 (each stage marched from the previous one).
+    is continued down to the case's gdot0 (each stage marched from the previous one). Every
+    stage checkpoints into ``checkpoint_dir`` (its number in the metadata), so a resumed march
+    continues in the stage it was stopped in; ``on_resume(resumed, model)`` is called after the
+    attempt.
     """
-    from granflow.simulation import IterationInterval, Simulation
+    from granflow.simulation import IterationInterval, Simulation, checkpoint_meta_in
 
     t0 = _time.perf_counter()
     stats = SolveStats("march")
@@ -467,16 +470,24 @@ def solve_march(problem: CouetteProblem, rtol: float = 1e-10, max_steps: int = 2
             stages.append(_regularised(problem, g))
             g /= 10.0
         stages.append(problem)
+    first = 0
+    found = checkpoint_meta_in(checkpoint_dir) if resume else None
+    if found is not None:
+        # a checkpoint without a stage number was written in the last stage
+        first = min(max(int(found.get("stage", len(stages) - 1)), 0), len(stages) - 1)
     x = None
-    for k, pb in enumerate(stages):
+    for k, pb in enumerate(stages[first:], start=first):
         model = CouetteMarch(pb, x)
         last = k == len(stages) - 1
+        stage_meta = {**(meta or {}), "stage": k} if checkpoint_dir is not None else {}
         sim = Simulation(model, stop_iteration=max_steps, stop_when=lambda mdl: mdl.res < rtol,
                          progress=progress and last, description="Couette pseudo-time march",
-                         checkpoint_dir=checkpoint_dir if last else None, meta=meta or {},
+                         checkpoint_dir=checkpoint_dir, meta=stage_meta,
                          checkpoint_schedule=IterationInterval(50))
-        if last and resume:
-            sim.resume()
+        if resume and k == first:
+            resumed = sim.resume()
+            if on_resume is not None:
+                on_resume(resumed, model)
         sim.run()
         stats.iterations += model.iteration
         stats.residual_evaluations += model.evaluations

@@ -110,15 +110,16 @@ def checkpoint_meta(case) -> dict:
     return {"case_hash": case_hash(case), "format": CHECKPOINT_FORMAT}
 
 
-def resume_line(options: RunOptions, resumed: bool, model=None) -> None:
-    """Say, on stderr, where a resumed run continues from, or that it found no checkpoint."""
+def resume_line(options: RunOptions, resumed: bool, model=None, note: str = "") -> None:
+    """Say, on stderr, where a resumed run continues from, or that it starts from the beginning
+    (no checkpoint, or ``note``: why a kind has none)."""
     from granflow.simulation import CHECKPOINT_NAME, where
 
     if options.quiet and not options.say_resume:
         return
     path = Path(options.checkpoint_dir or ".") / CHECKPOINT_NAME
     text = (f"resumed from {str(path)!r} at {where(model.time, model.iteration)}" if resumed else
-            f"no checkpoint in {str(options.checkpoint_dir)!r}: starting from the beginning")
+            f"{note or f'no checkpoint in {str(options.checkpoint_dir)!r}'}: starting from the beginning")
     print(f"granflow: {text}", file=sys.stderr, flush=True)
 
 
@@ -224,16 +225,24 @@ def run_to_directory(case, out_dir=None, *, resume=False, quiet=False) -> list[P
     ckpt = out_dir / "checkpoints"
     if not resume:
         refuse_fresh_start(ckpt)
-    ds = run_case(case, RunOptions(ckpt, resume, quiet, say_resume=True))
-    paths = [write_dataset(ds, out_dir / f"{spec.stem}.nc")]
-    if spec.figure is not None:
-        try:
-            paths.append(spec.figure(ds, out_dir / f"{spec.stem}.png"))
-        except BaseException:
-            paths[0].unlink(missing_ok=True)  # no half result; the checkpoint is still there
-            raise
-    if ckpt.exists():
-        shutil.rmtree(ckpt)
+    with sigint_saves():   # a Ctrl-C while the results are written waits for them to be whole
+        ds = run_case(case, RunOptions(ckpt, resume, quiet, say_resume=True))
+        paths = [write_dataset(ds, out_dir / f"{spec.stem}.nc")]
+        if spec.figure is not None:
+            try:
+                paths.append(spec.figure(ds, out_dir / f"{spec.stem}.png"))
+            except BaseException:
+                paths[0].unlink(missing_ok=True)  # no half result; the checkpoint is still there
+                raise
+        if ckpt.exists():
+            shutil.rmtree(ckpt)
+        from granflow.simulation import interrupt_requested
+
+        if interrupt_requested():
+            from granflow.errors import RunInterrupted
+
+            raise RunInterrupted(f"interrupted after the run's last step: its results are whole "
+                                 f"({', '.join(str(p) for p in paths)})")
     return paths
 
 

@@ -56,18 +56,34 @@ def plan(case, options) -> RunPlan:
     """Solve by the case's route; both routes are direct from the run layer's view."""
 
     def solve():
+        from granflow.errors import RunAborted
+        from granflow.runs.base import resume_line
+
         pb = problem_from_case(case)
         nm = case.numerics
+        saved = None
         if nm.route == "march":
             x, ev, stats = solve_march(pb, nm.rtol, nm.max_steps, progress=not options.quiet,
                                        checkpoint_dir=options.checkpoint_dir, resume=options.resume,
-                                       meta=checkpoint_meta(case))
+                                       meta=checkpoint_meta(case),
+                                       on_resume=lambda ok, model: resume_line(options, ok, model))
+            if options.checkpoint_dir is not None:
+                from granflow.simulation import CHECKPOINT_NAME
+
+                saved = options.checkpoint_dir / CHECKPOINT_NAME
         else:
+            if options.resume:
+                resume_line(options, False, note="the newton route keeps no checkpoints")
             x, ev, stats = solve_newton(pb, nm.rtol, nm.max_steps)
         if not stats.converged:
-            from granflow.errors import RunAborted
+            text = f"Couette solve ({nm.route}) did not converge: residual {stats.residual:.2e} > {nm.rtol:.1e}"
+            if saved is not None and saved.exists():
+                from granflow.simulation import checkpoint_meta_in
 
-            raise RunAborted(f"Couette solve ({nm.route}) did not converge: residual {stats.residual:.2e} > {nm.rtol:.1e}")
+                m = checkpoint_meta_in(options.checkpoint_dir)
+                raise RunAborted(f"{text} after {m['iteration']} pseudo-time steps", saved, float(m["time"]),
+                                 int(m["iteration"]))
+            raise RunAborted(text)
         return to_dataset(pb, ev, stats)
 
     return RunPlan(solve=solve)
