@@ -1,8 +1,10 @@
-"""The reliability suite: every refusal is one line and exit 2, nothing half-done is left.
+"""The reliability suite: every refusal is one line and exit 2, nothing half-done is left;
+a run killed, interrupted or failed comes back whole with ``--resume``.
 
 Each test records what it tried in ``TALLY`` (``record``); the totals are printed at the end
 of the pytest run ("reliability: ..."), and the last test of the suite asserts that nothing
-was accepted wrongly, no traceback escaped and no output was left behind.
+was accepted wrongly, no traceback escaped and no output was left behind. Interrupted runs
+are counted apart (``record_run``: runs tried, identical after resume, runs lost).
 """
 from __future__ import annotations
 
@@ -26,6 +28,18 @@ def record(what: str, outcome: str, detail: str = "") -> None:
     TALLY[outcome] += 1
     if outcome != "refused":
         PROBLEMS.append(f"{outcome}: {what}: {detail}".strip())
+
+
+RUNS: Counter = Counter()
+RUN_KEYS = ("runs tried", "identical after resume", "runs lost")
+
+
+def record_run(what: str, identical: bool, detail: str = "") -> None:
+    """Count one interrupted run (kill -9, SIGINT, a failure) and whether it came back whole."""
+    RUNS["runs tried"] += 1
+    RUNS["identical after resume" if identical else "runs lost"] += 1
+    if not identical:
+        PROBLEMS.append(f"run lost: {what}: {detail}".strip())
 
 
 def left_behind(what: str, paths) -> None:
@@ -64,6 +78,8 @@ def pytest_terminal_summary(terminalreporter):
         terminalreporter.write_line(f"reliability: {counts}")
         for p in PROBLEMS[:20]:
             terminalreporter.write_line(f"  {p}")
+    if RUNS["runs tried"]:
+        terminalreporter.write_line("reliability: " + ", ".join(f"{k} {RUNS[k]}" for k in RUN_KEYS))
 
 
 @pytest.fixture
