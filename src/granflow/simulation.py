@@ -57,8 +57,38 @@ def clear_interrupt() -> None:
     _INTERRUPT.clear()
 
 
+_STOP_FILES: list[Path] = []
+_NEXT_POLL = [0.0]
+
+
 def interrupt_requested() -> bool:
-    return _INTERRUPT.is_set()
+    """True once ``request_interrupt()`` was called, or a watched stop file appeared (polled
+    at most every 0.25 s: how a study's worker process hears of a Ctrl-C in the main one)."""
+    if _INTERRUPT.is_set():
+        return True
+    if _STOP_FILES and _time.perf_counter() >= _NEXT_POLL[0]:
+        _NEXT_POLL[0] = _time.perf_counter() + 0.25
+        if any(p.exists() for p in _STOP_FILES):
+            _INTERRUPT.set()
+            return True
+    return False
+
+
+class watch_stop_file:
+    """``with watch_stop_file(path):`` the loop treats the appearance of ``path`` as a Ctrl-C."""
+
+    def __init__(self, path):
+        self.path = Path(path)
+
+    def __enter__(self):
+        clear_interrupt()
+        _STOP_FILES.append(self.path)
+        return self
+
+    def __exit__(self, *exc):
+        _STOP_FILES.remove(self.path)
+        clear_interrupt()
+        return False
 
 
 def where(time: float, iteration: int) -> str:

@@ -91,8 +91,22 @@ def _check_checkpoint(ckpt: Path) -> None:
             _move_aside(f, "is a damaged checkpoint")
 
 
-def run_one(case_data: dict, cache_dir: str) -> str:
-    """Run one case (given as plain data, so it travels to a worker) unless cached."""
+#: the file by which ``run_many`` tells the runs in its worker processes that Ctrl-C was pressed
+STOP_NAME = ".interrupt"
+
+
+def _interrupted(n_saved: int, n_runs: int, cache_dirs, n_finished: int = 0) -> Exception:
+    from granflow.errors import RunInterrupted
+
+    where = ", ".join(sorted({str(d) for d in cache_dirs}))
+    return RunInterrupted(f"study interrupted: of {n_runs} runs to do, {n_finished} finished (cached) and "
+                          f"{n_saved} saved a checkpoint (<case hash>.ckpt in {where}); the same study command "
+                          f"continues from there")
+
+
+def run_one(case_data: dict, cache_dir: str) -> str | None:
+    """Run one case (given as plain data, so it travels to a worker) unless cached; the path of
+    its result, or None if it was interrupted (Ctrl-C of the study) after saving a checkpoint."""
     from granflow.api import run
     from granflow.io.case import load_case
     from granflow.io.netcdf import write_dataset
@@ -105,7 +119,15 @@ def run_one(case_data: dict, cache_dir: str) -> str:
     ckpt = Path(cache_dir) / f"{case_hash(case)}.ckpt"
     _check_checkpoint(ckpt)
     t0 = time.perf_counter()
-    ds = run(case, checkpoint_dir=ckpt, resume=True, quiet=True)
+    from granflow.simulation import watch_stop_file
+
+    from granflow.errors import RunInterrupted
+
+    with watch_stop_file(Path(cache_dir) / STOP_NAME):   # a Ctrl-C of the study (see run_many)
+        try:
+            ds = run(case, checkpoint_dir=ckpt, resume=True, quiet=True)
+        except RunInterrupted:
+            return None   # its checkpoint is saved (not an error: no worker traceback)
     ds.attrs["run_wall_time_s"] = time.perf_counter() - t0
     ds.attrs["case_hash"] = case_hash(case)  # what the cache checks on every reuse
     write_dataset(ds, path)
@@ -132,12 +154,38 @@ def run_many(cases, cache_dir, scheduler: str | None = None, progress: bool = Tr
         _say(f"{description}: {len(cases)} runs, {len(cases) - len(missing)} cached, {len(missing)} to run")
     if not missing:
         return paths
+    from granflow.runs.base import sigint_saves
+
+    stops = [d / STOP_NAME for d in set(dirs)]
+    for f in stops:
+        f.unlink(missing_ok=True)
     if len(missing) == 1 and scheduler is None:
         (case, folder), = missing
-        _with_progress([lambda: run_one(case.model_dump(mode="json"), str(folder))], progress, description)
+        with sigint_saves():
+            done = []
+            _with_progress([lambda: done.append(run_one(case.model_dump(mode="json"), str(folder)))], progress,
+                           description)
+        if done[0] is None:
+            raise _interrupted(1, 1, [folder])
         return paths
+    with sigint_saves():
+        try:
+            return _run_cluster(missing, paths, dirs, stops, scheduler, progress, description)
+        finally:
+            for f in stops:
+                f.unlink(missing_ok=True)
 
-    from dask.distributed import Client, LocalCluster, as_completed
+
+def _run_cluster(missing, paths, dirs, stops, scheduler, progress, description):
+    """``run_many``'s runs on a dask cluster. Its worker processes ignore SIGINT (they are
+    started with it ignored); a Ctrl-C here writes the stop files, each run saves its
+    checkpoint and stops, and the study ends with ``RunInterrupted``."""
+    import signal
+    import threading
+
+    from dask.distributed import Client, LocalCluster, wait
+
+    from granflow.simulation import interrupt_requested
 
     if scheduler:
         try:
@@ -149,20 +197,42 @@ def run_many(cases, cache_dir, scheduler: str | None = None, progress: bool = Tr
         cluster = None
     else:
         workers = max(1, min(len(missing), os.cpu_count() or 1))
-        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                               dashboard_address=None)
+        # the worker processes inherit SIGINT ignored: a Ctrl-C reaches this process only
+        main_thread = threading.current_thread() is threading.main_thread()
+        handler = signal.signal(signal.SIGINT, signal.SIG_IGN) if main_thread else None
+        try:
+            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                   dashboard_address=None)
+        finally:
+            if main_thread:
+                signal.signal(signal.SIGINT, handler)
         client = Client(cluster)
     try:
         # longest first (DEM before continuum), so a short run never waits behind it at the end
         missing.sort(key=lambda cd: cd[0].kind != "couette_dem")
         futures = [client.submit(run_one, c.model_dump(mode="json"), str(d), pure=False) for c, d in missing]
         bar = _Bar(len(futures), description) if progress else None
-        for fut in as_completed(futures):
-            fut.result()  # re-raises a failed run's error here
-            if bar:
-                bar.advance()
+        pending, stopping = set(futures), False
+        while pending:
+            try:
+                done, pending = wait(pending, timeout=0.25, return_when="FIRST_COMPLETED")
+            except TimeoutError:   # none finished in 0.25 s: look at the interrupt flag
+                done = set()
+            for fut in done:
+                if fut.result() is None:   # re-raises a failed run's error here
+                    stopping = True
+                if bar:
+                    bar.advance()
+            if interrupt_requested() and not stopping:
+                stopping = True
+                for f in stops:   # runs not started yet stop after their first step
+                    f.touch()
         if bar:
             bar.close()
+        if stopping:
+            saved = sum(1 for f in futures if f.result() is None)
+            finished = len(futures) - saved
+            raise _interrupted(saved, len(futures), dirs, finished)
     finally:
         client.close()
         if cluster is not None:
