@@ -140,13 +140,16 @@ def test_failing_bin_exits_3_resumes_and_its_checkpoint_is_not_overwritten(tmp_p
     out = tmp_path / "fail"
     argv = ["run", *map(str, NOT_CONVERGING), "--quiet", "-o", str(out)]
     ckpt = out / "checkpoints" / "checkpoint.npz"
+    out.mkdir()   # what a run killed while writing its result leaves: removed by the next run
+    stale = out / ".bin.nc.k9abc.tmp"
+    stale.write_bytes(b"half a NetCDF file")
     for resume in ([], ["--resume"]):   # the resumed run fails the same way: exit 3 again
         rc = main(argv + resume)
         err = capsys.readouterr().err
         lines = err.strip().splitlines()
         ok = (rc == 3 and "Traceback" not in err and lines[-1].startswith("granflow: run stopped: time step fell")
               and "--resume continues from t = " in lines[-1] and ckpt.exists()
-              and not any(p.suffix in (".nc", ".png") for p in out.iterdir()))
+              and not any(p.suffix in (".nc", ".png", ".tmp") for p in out.iterdir()))
         ok = ok and len(lines) == (2 if resume else 1) and (not resume or "resumed from" in lines[0])
         record_run(f"bin that cannot converge{' (resumed)' if resume else ''}", ok, repr(err))
         assert ok, (rc, err)

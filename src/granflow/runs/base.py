@@ -225,6 +225,12 @@ def run_to_directory(case, out_dir=None, *, resume=False, quiet=False) -> list[P
     ckpt = out_dir / "checkpoints"
     if not resume:
         refuse_fresh_start(ckpt)
+    from granflow.io.atomic import remove_stale_temporaries
+    from granflow.simulation import CHECKPOINT_NAME
+
+    # what an earlier run killed while writing left (the output folder is this run's alone)
+    for name in (f"{spec.stem}.nc", f"{spec.stem}.png", f"checkpoints/{CHECKPOINT_NAME}"):
+        remove_stale_temporaries(out_dir / name)
     with sigint_saves():   # a Ctrl-C while the results are written waits for them to be whole
         ds = run_case(case, RunOptions(ckpt, resume, quiet, say_resume=True))
         paths = [write_dataset(ds, out_dir / f"{spec.stem}.nc")]
