@@ -90,7 +90,7 @@ def test_dem_nan_stops_the_run_with_last_good_state(tmp_path):
     sim.add_callback(IterationInterval(1), poison)
     with pytest.raises(RunAborted, match="non-finite"):
         sim.run()
-    assert (tmp_path / "last_good.npz").exists()
+    assert (tmp_path / "checkpoint.npz").exists()
 
 
 DEVELOP = ["geometry.h=0.1", "geometry.L=0.1", "geometry.eps_mean=0.65",
