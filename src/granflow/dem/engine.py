@@ -6,16 +6,16 @@
   tangential history aligned with it, carried across re-sorts;
 * ``contact_kernels``: the contact law between two disks and between a disk and a wall (LAMMPS's
   ``gran/hooke/history`` with ``fix wall/gran``);
-* ``boundaries``: the box's images and walls, the only place that knows the geometry;
+* ``boundaries``: the box's images;
 * ``integrate``: forces over the list and velocity Verlet, serial or threaded, built from the
   same pieces.
 
 This module gathers their public names, so ``from granflow.dem import engine as E`` reaches
 every field index (``E.IX``), kernel (``E.run_steps``) and helper (``E.brute_force_pairs``).
 """
-from granflow.dem.boundaries import flat_walls, minimum_image  # noqa: F401
+from granflow.dem.boundaries import minimum_image  # noqa: F401
 from granflow.dem.contact_kernels import pair_force, wall_contact  # noqa: F401
-from granflow.dem.integrate import (compute_forces, drift, half_kick, pair_contact, potential_energy,  # noqa: F401
+from granflow.dem.integrate import (compute_forces, drift, half_kick, potential_energy,  # noqa: F401
                                     run_steps, run_steps_threaded, transpose_list)
 from granflow.dem.layout import *  # noqa: F401,F403
 from granflow.dem.layout import FIELDS, GEOM_FIELDS, LAW_FIELDS, NACC, NF  # noqa: F401

@@ -3,9 +3,12 @@ Verlet, serial or on numba threads (docs/numerics.md#dem).
 
 A whole batch of steps (with any neighbour rebuilds) runs inside one compiled call, so no
 Python runs in the step loop. ``run_steps`` is the serial kernel (the fastest on one core);
-``run_steps_threaded`` spreads each step over numba threads in two race-free passes. Both are
-built from the same pieces: ``pair_contact`` (one pair of the list, ``contact_kernels.pair_force`` with
-the box's ``minimum_image``), ``boundaries.flat_walls``, ``half_kick`` and ``drift``.
+``run_steps_threaded`` spreads each step over numba threads in two race-free passes. Both use
+the same contact law (``contact_kernels.pair_force``, ``wall_contact``) and the same
+``half_kick`` and ``drift``. The pair loops themselves are written out in each, with the
+particle's fields read once per row: sharing them through an inlined per-pair function made
+``compute_forces`` 2-3x slower (110-180 against 42-57 us per call on the 1528-disk cell,
+measured 2026-12-17), so the two loops stay explicit.
 
 The list is rebuilt when some particle has moved more than half the skin since the last build
 (then no pair can have come within contact unseen).
@@ -17,9 +20,9 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from granflow.dem.boundaries import flat_walls, minimum_image
-from granflow.dem.contact_kernels import pair_force
-from granflow.dem.layout import (A_FX_HI, A_FX_LO, A_FY_HI, A_FY_LO, A_MAXOVL, A_REBUILDS, A_STEPS, G_DT, G_GX,
+from granflow.dem.boundaries import minimum_image
+from granflow.dem.contact_kernels import pair_force, wall_contact
+from granflow.dem.layout import (A_FX_HI, A_FX_LO, A_FY_HI, A_FY_LO, A_MAXOVL, A_REBUILDS, A_STEPS, G_DT, G_GX, G_UHI, G_ULO,
                                  G_GY, G_L, G_LY, G_PERY, G_SKIN, G_WALLS, IFX, IFY, II, IM, IOM, IR, ITQ,
                                  IVX, IVY, IWHI, IWLO, IX, IX0, IY, IY0)
 from granflow.dem.neighbours import rebuild
@@ -27,57 +30,24 @@ from granflow.dem.neighbours import rebuild
 
 # --------------------------------------------------------------------------- shared pieces
 @njit(cache=True, inline="always")
-def pair_contact(P, H, k, i, j, geom, law, update):
-    """Pair slot k = (i, j) of the list: ``touch, fpx, fpy, tor3, overlap``.
-
-    (fpx, fpy) is the force on i (minus that on j), tor3 the torque factor (the torque on i is
-    -r_i tor3, on j -r_j tor3), overlap = (r_i + r_j - |r_ij|)/(r_i + r_j). Out of contact the
-    history is forgotten (LAMMPS zeroes it likewise); in contact it is advanced if ``update``.
-    """
-    dx, dy = minimum_image(P[IX, i] - P[IX, j], P[IY, i] - P[IY, j], geom[G_L], geom[G_LY], geom[G_PERY] != 0.0)
-    rsq = dx * dx + dy * dy
-    radsum = P[IR, i] + P[IR, j]
-    if rsq >= radsum * radsum:
-        H[0, k] = 0.0
-        H[1, k] = 0.0
-        return False, 0.0, 0.0, 0.0, 0.0
-    ovl = (radsum - math.sqrt(rsq)) / radsum
-    fpx, fpy, tor3, s1, s2 = pair_force(
-        dx, dy, rsq, radsum, P[IR, i], P[IR, j], P[IM, i], P[IM, j], P[IVX, i] - P[IVX, j], P[IVY, i] - P[IVY, j],
-        P[IOM, i], P[IOM, j], H[0, k], H[1, k], law[0], law[1], law[2], law[3], law[4], geom[G_DT], update)
-    H[0, k] = s1
-    H[1, k] = s2
-    return True, fpx, fpy, tor3, ovl
-
-
-@njit(cache=True, inline="always")
-def half_kick(P, i, fx, fy, tq, a, b):
+def half_kick(vx, vy, om, i, fx, fy, tq, a, b):
     """v += a F, omega += b T for particle i (a = dt/(2 m), b = dt/(2 I))."""
-    P[IVX, i] += a * fx
-    P[IVY, i] += a * fy
-    P[IOM, i] += b * tq
+    vx[i] += a * fx
+    vy[i] += a * fy
+    om[i] += b * tq
 
 
 @njit(cache=True, inline="always")
-def drift(P, i, dt):
+def drift(x, y, vx, vy, x0, y0, i, dt):
     """x += dt v for particle i; returns its squared displacement since the last rebuild."""
-    P[IX, i] += dt * P[IVX, i]
-    P[IY, i] += dt * P[IVY, i]
-    ddx = P[IX, i] - P[IX0, i]
-    ddy = P[IY, i] - P[IY0, i]
+    x[i] += dt * vx[i]
+    y[i] += dt * vy[i]
+    ddx = x[i] - x0[i]
+    ddy = y[i] - y0[i]
     return ddx * ddx + ddy * ddy
 
 
 # --------------------------------------------------------------------------- serial
-@njit(cache=True, inline="always")
-def _wall_on(P, i, fx, fy, tq, sum_x, sum_y):
-    """Add a wall's force and torque to particle i; return the sums of the forces on the wall."""
-    P[IFX, i] += fx
-    P[IFY, i] += fy
-    P[ITQ, i] += tq
-    return sum_x - fx, sum_y - fy
-
-
 @njit(cache=True)
 def compute_forces(P, nb_start, nb_j, H, geom, law, update, acc):
     """Contact, wall and gravity forces and torques into P[IFX], P[IFY], P[ITQ].
@@ -86,6 +56,22 @@ def compute_forces(P, nb_start, nb_j, H, geom, law, update, acc):
     call). Wall forces (on the walls, i.e. minus those on the particles) are added to ``acc``.
     """
     N = P.shape[1]
+    L = geom[G_L]
+    Ly = geom[G_LY]
+    halfL = 0.5 * L
+    halfLy = 0.5 * Ly
+    periodic_y = geom[G_PERY] != 0.0
+    dt = geom[G_DT]
+    kn = law[0]
+    kt = law[1]
+    gamman = law[2]
+    gammat = law[3]
+    xmu = law[4]
+    x = P[IX]
+    y = P[IY]
+    vx = P[IVX]
+    vy = P[IVY]
+    om = P[IOM]
     fx = P[IFX]
     fy = P[IFY]
     tq = P[ITQ]
@@ -99,17 +85,44 @@ def compute_forces(P, nb_start, nb_j, H, geom, law, update, acc):
         tq[i] = 0.0
     maxovl = acc[A_MAXOVL]
     for i in range(N):
+        xi = x[i]
+        yi = y[i]
+        vxi = vx[i]
+        vyi = vy[i]
+        omi = om[i]
         ri = rad[i]
+        mi = mass[i]
         fxi = 0.0
         fyi = 0.0
         tqi = 0.0
         for k in range(nb_start[i], nb_start[i + 1]):
             j = nb_j[k]
-            touch, fpx, fpy, tor3, ovl = pair_contact(P, H, k, i, j, geom, law, update)
-            if not touch:
+            dx = xi - x[j]
+            if dx > halfL:
+                dx -= L
+            elif dx < -halfL:
+                dx += L
+            dy = yi - y[j]
+            if periodic_y:
+                if dy > halfLy:
+                    dy -= Ly
+                elif dy < -halfLy:
+                    dy += Ly
+            rsq = dx * dx + dy * dy
+            radsum = ri + rad[j]
+            if rsq >= radsum * radsum:
+                # out of contact: the history is forgotten (LAMMPS zeroes it likewise)
+                H[0, k] = 0.0
+                H[1, k] = 0.0
                 continue
+            ovl = (radsum - math.sqrt(rsq)) / radsum
             if ovl > maxovl:
                 maxovl = ovl
+            fpx, fpy, tor3, s1, s2 = pair_force(
+                dx, dy, rsq, radsum, ri, rad[j], mi, mass[j], vxi - vx[j], vyi - vy[j], omi, om[j],
+                H[0, k], H[1, k], kn, kt, gamman, gammat, xmu, dt, update)
+            H[0, k] = s1
+            H[1, k] = s2
             fxi += fpx
             fyi += fpy
             tqi -= ri * tor3
@@ -121,20 +134,52 @@ def compute_forces(P, nb_start, nb_j, H, geom, law, update, acc):
         tq[i] += tqi
     acc[A_MAXOVL] = maxovl
     if geom[G_WALLS] != 0.0:
-        fxlo = 0.0
-        fylo = 0.0
-        fxhi = 0.0
-        fyhi = 0.0
-        for i in range(N):
-            t_lo, a, b, c, t_hi, a2, b2, c2 = flat_walls(P, i, geom, law, update)
-            if t_lo:
-                fxlo, fylo = _wall_on(P, i, a, b, c, fxlo, fylo)
-            if t_hi:
-                fxhi, fyhi = _wall_on(P, i, a2, b2, c2, fxhi, fyhi)
-        acc[A_FX_LO] += fxlo
-        acc[A_FY_LO] += fylo
-        acc[A_FX_HI] += fxhi
-        acc[A_FY_HI] += fyhi
+        _wall_forces(P, geom, law, update, acc)
+
+
+@njit(cache=True)
+def _wall_forces(P, geom, law, update, acc):
+    N = P.shape[1]
+    Ly = geom[G_LY]
+    dt = geom[G_DT]
+    ulo = geom[G_ULO]
+    uhi = geom[G_UHI]
+    kn = law[5]
+    kt = law[6]
+    gamman = law[7]
+    gammat = law[8]
+    xmu = law[9]
+    y = P[IY]
+    rad = P[IR]
+    fxlo = 0.0
+    fylo = 0.0
+    fxhi = 0.0
+    fyhi = 0.0
+    for i in range(N):
+        dlo = y[i]
+        dhi = y[i] - Ly
+        if dlo <= rad[i]:
+            a, b, c = wall_contact(P, i, dlo, ulo, kn, kt, gamman, gammat, xmu, dt, update, IWLO)
+            P[IFX, i] += a
+            P[IFY, i] += b
+            P[ITQ, i] += c
+            fxlo -= a
+            fylo -= b
+        else:
+            P[IWLO, i] = 0.0
+        if -dhi <= rad[i]:
+            a, b, c = wall_contact(P, i, dhi, uhi, kn, kt, gamman, gammat, xmu, dt, update, IWHI)
+            P[IFX, i] += a
+            P[IFY, i] += b
+            P[ITQ, i] += c
+            fxhi -= a
+            fyhi -= b
+        else:
+            P[IWHI, i] = 0.0
+    acc[A_FX_LO] += fxlo
+    acc[A_FY_LO] += fylo
+    acc[A_FX_HI] += fxhi
+    acc[A_FY_HI] += fyhi
 
 
 @njit(cache=True)
@@ -158,15 +203,17 @@ def run_steps(P, pid, nb_start, nb_j, H, geom, law, nsteps, acc):
     # over the particles (same operations in the same order as two passes: same bits)
     closing = False
     for step in range(nsteps):
+        x, y, vx, vy, om = P[IX], P[IY], P[IVX], P[IVY], P[IOM]
+        fx, fy, tq, m, inert, x0, y0 = P[IFX], P[IFY], P[ITQ], P[IM], P[II], P[IX0], P[IY0]
         maxd = 0.0
         bad = False
         for i in range(N):
-            a = dtf / P[IM, i]
-            b = dtf / P[II, i]
+            a = dtf / m[i]
+            b = dtf / inert[i]
             if closing:
-                half_kick(P, i, P[IFX, i], P[IFY, i], P[ITQ, i], a, b)
-            half_kick(P, i, P[IFX, i], P[IFY, i], P[ITQ, i], a, b)
-            d2 = drift(P, i, dt)
+                half_kick(vx, vy, om, i, fx[i], fy[i], tq[i], a, b)
+            half_kick(vx, vy, om, i, fx[i], fy[i], tq[i], a, b)
+            d2 = drift(x, y, vx, vy, x0, y0, i, dt)
             if d2 > maxd:
                 maxd = d2
             if not (d2 < 1e300):  # NaN fails every comparison; catch it and inf here
@@ -183,8 +230,9 @@ def run_steps(P, pid, nb_start, nb_j, H, geom, law, nsteps, acc):
         compute_forces(P, nb_start, nb_j, H, geom, law, True, acc)
         closing = True
     if closing:
+        vx, vy, om, fx, fy, tq, m, inert = P[IVX], P[IVY], P[IOM], P[IFX], P[IFY], P[ITQ], P[IM], P[II]
         for i in range(N):
-            half_kick(P, i, P[IFX, i], P[IFY, i], P[ITQ, i], dtf / P[IM, i], dtf / P[II, i])
+            half_kick(vx, vy, om, i, fx[i], fy[i], tq[i], dtf / m[i], dtf / inert[i])
         acc[A_STEPS] += 1.0
     return P, pid, nb_start, nb_j, H, ok
 
@@ -220,24 +268,61 @@ def transpose_list(nb_start, nb_j, N):
 def _pairs_threaded(P, nb_start, nb_j, H, PF, rowmax, geom, law):
     """Pass 1 of the threaded step: each pair's force (PF[0:2]), tor3 (PF[2]) and history."""
     N = P.shape[1]
+    L = geom[G_L]
+    Ly = geom[G_LY]
+    halfL = 0.5 * L
+    halfLy = 0.5 * Ly
+    periodic_y = geom[G_PERY] != 0.0
+    dt = geom[G_DT]
+    kn = law[0]
+    kt = law[1]
+    gamman = law[2]
+    gammat = law[3]
+    xmu = law[4]
+    x = P[IX]
+    y = P[IY]
+    vx = P[IVX]
+    vy = P[IVY]
+    om = P[IOM]
+    rad = P[IR]
+    mass = P[IM]
     for i in prange(N):
+        ri = rad[i]
         rmax = 0.0
         for k in range(nb_start[i], nb_start[i + 1]):
-            touch, fpx, fpy, tor3, ovl = pair_contact(P, H, k, i, nb_j[k], geom, law, True)
+            j = nb_j[k]
+            dx = x[i] - x[j]
+            if dx > halfL:
+                dx -= L
+            elif dx < -halfL:
+                dx += L
+            dy = y[i] - y[j]
+            if periodic_y:
+                if dy > halfLy:
+                    dy -= Ly
+                elif dy < -halfLy:
+                    dy += Ly
+            rsq = dx * dx + dy * dy
+            radsum = ri + rad[j]
+            if rsq >= radsum * radsum:
+                H[0, k] = 0.0
+                H[1, k] = 0.0
+                PF[0, k] = 0.0
+                PF[1, k] = 0.0
+                PF[2, k] = 0.0
+                continue
+            ovl = (radsum - math.sqrt(rsq)) / radsum
+            if ovl > rmax:
+                rmax = ovl
+            fpx, fpy, tor3, s1, s2 = pair_force(
+                dx, dy, rsq, radsum, ri, rad[j], mass[i], mass[j], vx[i] - vx[j], vy[i] - vy[j],
+                om[i], om[j], H[0, k], H[1, k], kn, kt, gamman, gammat, xmu, dt, True)
+            H[0, k] = s1
+            H[1, k] = s2
             PF[0, k] = fpx
             PF[1, k] = fpy
             PF[2, k] = tor3
-            if touch and ovl > rmax:
-                rmax = ovl
         rowmax[i] = rmax
-
-
-@njit(cache=True, inline="always")
-def _wall_sum(a, b, c, fx, fy, tq, W, row, i):
-    """A wall's force and torque added to particle i's sums; the force on the wall into W[row:row+2, i]."""
-    W[row, i] = -fx
-    W[row + 1, i] = -fy
-    return a + fx, b + fy, c + tq
 
 
 @njit(cache=True, parallel=True)
@@ -246,14 +331,35 @@ def _gather_kick_drift(P, nb_start, tr_start, tr_k, PF, W, d2, geom, law, openin
     a fixed order), add gravity and the walls (their forces on the walls into W), the closing
     half kick and, if ``opening``, the next step's opening kick and drift (d2: displacement^2)."""
     N = P.shape[1]
+    Ly = geom[G_LY]
     dt = geom[G_DT]
     dtf = 0.5 * dt
     walls = geom[G_WALLS] != 0.0
+    ulo = geom[G_ULO]
+    uhi = geom[G_UHI]
     gx = geom[G_GX]
     gy = geom[G_GY]
+    knw = law[5]
+    ktw = law[6]
+    gnw = law[7]
+    gtw = law[8]
+    muw = law[9]
+    x = P[IX]
+    y = P[IY]
+    vx = P[IVX]
+    vy = P[IVY]
+    om = P[IOM]
+    fx = P[IFX]
+    fy = P[IFY]
+    tq = P[ITQ]
+    rad = P[IR]
+    m = P[IM]
+    inert = P[II]
+    x0 = P[IX0]
+    y0 = P[IY0]
     for i in prange(N):
-        a = P[IM, i] * gx
-        b = P[IM, i] * gy
+        a = m[i] * gx
+        b = m[i] * gy
         t = 0.0
         for k in range(nb_start[i], nb_start[i + 1]):
             a += PF[0, k]
@@ -264,26 +370,49 @@ def _gather_kick_drift(P, nb_start, tr_start, tr_k, PF, W, d2, geom, law, openin
             a -= PF[0, k]
             b -= PF[1, k]
             t += PF[2, k]
-        c = -P[IR, i] * t
+        c = -rad[i] * t
         W[0, i] = 0.0
         W[1, i] = 0.0
         W[2, i] = 0.0
         W[3, i] = 0.0
         if walls:
-            t_lo, wa, wb, wc, t_hi, wa2, wb2, wc2 = flat_walls(P, i, geom, law, True)
-            if t_lo:
-                a, b, c = _wall_sum(a, b, c, wa, wb, wc, W, 0, i)
-            if t_hi:
-                a, b, c = _wall_sum(a, b, c, wa2, wb2, wc2, W, 2, i)
-        P[IFX, i] = a
-        P[IFY, i] = b
-        P[ITQ, i] = c
-        ka = dtf / P[IM, i]
-        kb = dtf / P[II, i]
-        half_kick(P, i, a, b, c, ka, kb)
+            dlo = y[i]
+            if dlo <= rad[i]:
+                wa, wb, wc = wall_contact(P, i, dlo, ulo, knw, ktw, gnw, gtw, muw, dt, True, IWLO)
+                a += wa
+                b += wb
+                c += wc
+                W[0, i] = -wa
+                W[1, i] = -wb
+            else:
+                P[IWLO, i] = 0.0
+            dhi = y[i] - Ly
+            if -dhi <= rad[i]:
+                wa, wb, wc = wall_contact(P, i, dhi, uhi, knw, ktw, gnw, gtw, muw, dt, True, IWHI)
+                a += wa
+                b += wb
+                c += wc
+                W[2, i] = -wa
+                W[3, i] = -wb
+            else:
+                P[IWHI, i] = 0.0
+        fx[i] = a
+        fy[i] = b
+        tq[i] = c
+        ka = dtf / m[i]
+        kb = dtf / inert[i]
+        vx[i] += ka * a
+        vy[i] += ka * b
+        om[i] += kb * c
         if opening:
-            half_kick(P, i, a, b, c, ka, kb)
-            d2[i] = drift(P, i, dt)
+            vx[i] += ka * a
+            vy[i] += ka * b
+            om[i] += kb * c
+            x[i] += dt * vx[i]
+            y[i] += dt * vy[i]
+            ddx = x[i] - x0[i]
+            ddy = y[i] - y0[i]
+            d2[i] = ddx * ddx + ddy * ddy
 
 
 @njit(cache=True, parallel=True)
@@ -292,9 +421,11 @@ def _kick_drift(P, dt):
     N = P.shape[1]
     dtf = 0.5 * dt
     d2 = np.empty(N)
+    x, y, vx, vy, om, x0, y0 = P[IX], P[IY], P[IVX], P[IVY], P[IOM], P[IX0], P[IY0]
+    fx, fy, tq, m, inert = P[IFX], P[IFY], P[ITQ], P[IM], P[II]
     for i in prange(N):
-        half_kick(P, i, P[IFX, i], P[IFY, i], P[ITQ, i], dtf / P[IM, i], dtf / P[II, i])
-        d2[i] = drift(P, i, dt)
+        half_kick(vx, vy, om, i, fx[i], fy[i], tq[i], dtf / m[i], dtf / inert[i])
+        d2[i] = drift(x, y, vx, vy, x0, y0, i, dt)
     return d2.max() if not np.any(np.isnan(d2)) else np.inf
 
 
