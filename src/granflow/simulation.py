@@ -182,7 +182,8 @@ class Simulation:
     checkpoint_dir : where checkpoints (and the last good state on failure) go; None: none
     checkpoint_schedule : when to write a checkpoint (default: every 60 wall seconds)
     meta : JSON-able data stored in every checkpoint (e.g. the case hash)
-    progress : show a rich progress bar (total from stop_time or stop_iteration)
+    progress : show progress: a rich bar on a terminal (total from stop_time or stop_iteration),
+        a plain line every ``PLAIN_PROGRESS_S`` wall seconds otherwise (a log, a pipe)
     guard_schedule : how often to run ``model.check()`` (default: every iteration)
     writers : output writers asked after every step (see the module docstring)
     """
@@ -317,7 +318,7 @@ class Simulation:
         """
         t0 = _time.perf_counter()
         self._last_good = self._capture()
-        bar = _Progress(self) if self.progress else None
+        bar = _make_progress(self) if self.progress else None
         try:
             while not (reason := self._done(t0)):
                 self._step()
@@ -374,3 +375,47 @@ class _Progress:
 
     def close(self):
         self.progress.stop()
+
+
+#: wall seconds between plain progress lines when stderr is not a terminal
+PLAIN_PROGRESS_S = 30.0
+
+
+def _make_progress(sim: Simulation):
+    import sys
+
+    return _Progress(sim) if sys.stderr.isatty() else _PlainProgress(sim)
+
+
+class _PlainProgress:
+    """Progress for a log: one line on stderr every ``PLAIN_PROGRESS_S`` wall seconds, with the
+    fraction done, the wall time so far and the model's own text (a rich bar would draw
+    nothing there until the run ends)."""
+
+    def __init__(self, sim: Simulation, seconds: float | None = None):
+        self.sim = sim
+        self.seconds = PLAIN_PROGRESS_S if seconds is None else seconds
+        self.t0 = _time.perf_counter()
+        self.last = self.t0
+
+    def line(self) -> str:
+        sim, m = self.sim, self.sim.model
+        if sim.stop_time:
+            done = f"t = {m.time:.4g} of {sim.stop_time:g} s ({100.0 * m.time / sim.stop_time:.0f} %)"
+        elif sim.stop_iteration:
+            done = f"iteration {m.iteration} of {sim.stop_iteration} ({100.0 * m.iteration / sim.stop_iteration:.0f} %)"
+        else:
+            done = f"iteration {m.iteration}"
+        info = m.progress_text() if hasattr(m, "progress_text") else ""
+        return f"{sim.description}: {done}, {_time.perf_counter() - self.t0:.0f} s of wall time" + (f"; {info}" if info else "")
+
+    def update(self):
+        now = _time.perf_counter()
+        if now - self.last >= self.seconds:
+            self.last = now
+            import sys
+
+            print(self.line(), file=sys.stderr, flush=True)
+
+    def close(self):
+        pass

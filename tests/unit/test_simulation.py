@@ -77,3 +77,34 @@ def test_resume_continues_bit_for_bit(tmp_path):
     other = Simulation(Decay(), stop_iteration=12, checkpoint_dir=tmp_path, meta={"case_hash": "xyz"})
     with pytest.raises(Exception, match="case_hash"):
         other.resume()
+
+
+def test_progress_off_a_terminal_is_a_plain_line_every_so_often(capsys):
+    """A log gets plain progress lines (a rich bar draws nothing there until the run ends):
+    with stderr captured (not a terminal) the loop picks the plain progress, which prints the
+    fraction done."""
+    import granflow.simulation as simulation
+
+    class Slow:
+        time, iteration = 0.0, 0
+
+        def step(self):
+            self.iteration += 1
+            self.time += 0.1
+
+        def state(self):
+            return {"time": self.time, "iteration": self.iteration}
+
+        def load_state(self, st):
+            pass
+
+        def check(self):
+            return None
+
+    sim = simulation.Simulation(Slow(), stop_time=0.35, progress=True, description="slow model")
+    bar = simulation._make_progress(sim)
+    assert isinstance(bar, simulation._PlainProgress)
+    bar.seconds = 0.0                  # a line at every update
+    sim.model.step()
+    bar.update()
+    assert "slow model: t = 0.1 of 0.35 s (29 %)" in capsys.readouterr().err

@@ -85,3 +85,20 @@ def test_a_damaged_checkpoint_in_the_cache_is_moved_aside(tmp_path, cases, capsy
 def test_the_count_line_before_the_runs(tmp_path, cases, capsys):
     run_many([cases["ss"]], tmp_path, progress=True, description="Couette runs")
     assert "Couette runs: 1 runs, 0 cached, 1 to run" in capsys.readouterr().err
+
+
+def test_study_cost_line_sums_the_runs_still_to_do():
+    """The line before a study's runs estimates their work from each kind's measured speed: a
+    bin run costs cells x t_end x 0.007-0.035 s (two runs twice one)."""
+    import granflow
+    from granflow.studies.runs import _cost_text
+
+    tiny = ["numerics.dy=0.02", "numerics.dy_fine=0.02", "geometry.height=0.2", "geometry.fill_height=0.14",
+            "geometry.extension=0.04", "output.t_end=0.5"]
+    case = granflow.load_case("cases/bin_ss.toml", tiny)
+    cells = round(case.geometry.width / case.numerics.dx) * round((0.2 + 0.04) / 0.02)
+    one = _cost_text([case], scheduler="tcp://x")
+    two = _cost_text([case, case], scheduler="tcp://x")
+    assert one == f"; roughly {0.007 * cells * 0.5 / 60:.1f}-{0.035 * cells * 0.5 / 60:.1f} min of work"
+    assert two == f"; roughly {2 * 0.007 * cells * 0.5 / 60:.1f}-{2 * 0.035 * cells * 0.5 / 60:.1f} min of work"
+    assert _cost_text([], scheduler=None) == ""

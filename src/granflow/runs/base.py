@@ -67,12 +67,15 @@ class RunPlan:
 
 @dataclass(frozen=True)
 class RunSpec:
-    """A case kind's run: its plan, the stem of its files and its figure."""
+    """A case kind's run: its plan, the stem of its files, its figure, and ``estimate(case) ->
+    (low, high)`` wall seconds of one run on this machine class, from measured speeds (for a
+    study's cost line before anything runs; None: no estimate)."""
 
     kind: str
     plan: Callable[[Any, RunOptions], RunPlan]
     stem: str = "result"
     figure: Callable | None = None
+    estimate: Callable | None = None
 
 
 _SPECS: dict[str, RunSpec] = {}

@@ -120,4 +120,19 @@ def plan(case, options) -> RunPlan:
                    description=f"bin {case.name}")
 
 
-register_run(RunSpec("bin", plan, stem="bin", figure=figure))
+#: wall seconds per simulated second per cell, measured on the full preset's runs (2 cores,
+#: each run beside another; docs/validation.md#run-times): S-S 0.0070-0.0087, S-R-O
+#: 0.0157-0.0172, a start-up-heavy short run up to twice that
+_COST_PER_CELL_S = (0.007, 0.035)
+
+
+def estimate(case) -> tuple[float, float]:
+    """(low, high) wall seconds of a bin run: cells x t_end x the measured cost per cell."""
+    from granflow.continuum.bin_setup import BinGrid
+
+    gr = BinGrid.from_case(case)
+    work = gr.nx * gr.ny * case.output.t_end
+    return _COST_PER_CELL_S[0] * work, _COST_PER_CELL_S[1] * work
+
+
+register_run(RunSpec("bin", plan, stem="bin", figure=figure, estimate=estimate))

@@ -89,4 +89,6 @@ def plan(case, options) -> RunPlan:
     return RunPlan(solve=solve)
 
 
-register_run(RunSpec("couette", plan, stem="couette", figure=figure))
+register_run(RunSpec("couette", plan, stem="couette", figure=figure,
+                     # the steady solve: 0.5-1.3 s per model at 200 cells (benchmarks/couette.py), the march ~10x
+                     estimate=lambda case: (0.5, 15.0 if case.numerics.route == "march" else 3.0)))

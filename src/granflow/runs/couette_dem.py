@@ -195,4 +195,16 @@ def plan(case, options) -> RunPlan:
                    description="DEM shear cell", notes=notes)
 
 
-register_run(RunSpec("couette_dem", plan, stem="couette_dem", figure=figure))
+#: particle-steps per wall second of the serial kernel on this machine class, from a busy to
+#: an idle core (benchmarks/dem_vs_lammps.py, RESULTS.md)
+_SPEED = (2.0e7, 5.0e7)
+
+
+def estimate(case) -> tuple[float, float]:
+    """(low, high) wall seconds of a shear-cell run: its particle-steps at the measured speeds."""
+    model = _make_model(case)
+    work = model.total_steps * model.params.n_particles
+    return work / _SPEED[1], work / _SPEED[0]
+
+
+register_run(RunSpec("couette_dem", plan, stem="couette_dem", figure=figure, estimate=estimate))

@@ -135,6 +135,28 @@ def run_one(case_data: dict, cache_dir: str) -> str | None:
     return str(path)
 
 
+def _cost_text(cases, scheduler) -> str:
+    """``; roughly a-b min of work ...`` for the runs still to do, from each kind's measured
+    speed (``granflow.runs`` estimates), or "" where a kind has none."""
+    import os
+
+    from granflow.runs import run_spec
+
+    lo = hi = 0.0
+    for case in cases:
+        est = run_spec(case.kind).estimate
+        if est is None:
+            return ""
+        a, b = est(case)
+        lo, hi = lo + a, hi + b
+    if not cases:
+        return ""
+    workers = 1 if scheduler else max(1, min(len(cases), os.cpu_count() or 1))
+    return (f"; roughly {lo / 60:.1f}-{hi / 60:.1f} min of work (measured speeds of this machine class), "
+            f"{lo / 60 / workers:.1f}-{hi / 60 / workers:.1f} min on {workers} worker{'s' if workers > 1 else ''}"
+            if not scheduler else f"; roughly {lo / 60:.1f}-{hi / 60:.1f} min of work")
+
+
 def run_many(cases, cache_dir, scheduler: str | None = None, progress: bool = True,
              description: str = "runs") -> list[Path]:
     """Results of ``cases`` (in order), running the missing ones in parallel.
@@ -150,8 +172,8 @@ def run_many(cases, cache_dir, scheduler: str | None = None, progress: bool = Tr
     paths = [cached_path(c, d) for c, d in zip(cases, dirs)]
     missing = [(c, d) for c, d in zip(cases, dirs) if cached_result(c, d) is None]
     if progress:
-        # no cost estimate: nothing in granflow models a run's wall time before it has run
-        _say(f"{description}: {len(cases)} runs, {len(cases) - len(missing)} cached, {len(missing)} to run")
+        _say(f"{description}: {len(cases)} runs, {len(cases) - len(missing)} cached, {len(missing)} to run"
+             + _cost_text([c for c, _ in missing], scheduler))
     if not missing:
         return paths
     from granflow.runs.base import sigint_saves
