@@ -142,3 +142,20 @@ def test_dem_checkpoint_holds_state_not_history(tmp_path):
     r = case.run
     assert sizes[1]["writer_profiles_blocks"] <= r.n_blocks * r.n_bins * 16   # bounded by the case, not the run
     assert counts[1] > counts[0] > 0
+
+
+def test_dem_run_warns_when_overlaps_leave_the_valid_range(capsys):
+    """Contacts 100 times softer than the quick preset's (k/m = 1e7 1/s^2, stiffness number 10)
+    let the disks sink far into each other: the run says so with the number (issue 14, item 9);
+    the small quick cell, whose overlaps stay near 1 % of d, does not."""
+    import granflow.runs.couette_dem as cd
+
+    granflow.run(small_case())
+    assert "warning" not in capsys.readouterr().err
+    fast = granflow.load_case("cases/couette_dem.toml", SMALL + ["contact.k_n_over_m=1e7", "contact.k_t_over_m=1e7",
+                                                                 'run.preset="paper"', "run.average_strain=0.5"])
+    ds = granflow.run(fast)
+    err = capsys.readouterr().err
+    worst = float(ds["max_overlap"].max())
+    assert worst > cd.OVERLAP_WARN
+    assert f"the largest DEM overlap reached {worst:.3g} of the disk diameter" in err

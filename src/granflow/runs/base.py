@@ -52,6 +52,8 @@ class RunPlan:
     description : the progress bar's label
     solve : ``solve() -> xarray.Dataset`` for a kind that does not step a model
     notes : lines printed before the run (not when quiet)
+    warnings : ``warnings(ds) -> list[str]``: where the finished run left its valid range,
+        each with its number (printed on stderr, also when quiet)
     """
 
     model: Any = None
@@ -63,6 +65,7 @@ class RunPlan:
     description: str = "running"
     solve: Callable | None = None
     notes: tuple = ()
+    warnings: Callable | None = None
 
 
 @dataclass(frozen=True)
@@ -194,6 +197,9 @@ def run_case(case, options: RunOptions = RunOptions()):
             sim.run()
             ds = plan.result(sim)
     ds.attrs = {**provenance_attrs(case), **ds.attrs}
+    if plan.warnings is not None:
+        for line in plan.warnings(ds):
+            print(f"warning: {line}", file=sys.stderr)
     return ds
 
 

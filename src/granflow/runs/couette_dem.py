@@ -177,6 +177,23 @@ def _make_model(case):
     return model
 
 
+#: largest overlap, as a fraction of r_i + r_j (d for equal disks), that the soft-contact model
+#: is meant for: beyond a few per cent the contacts are no longer a small deformation
+OVERLAP_WARN = 0.03
+
+
+def overlap_warnings(ds) -> list[str]:
+    """A warning where the run's largest overlap exceeded ``OVERLAP_WARN`` of d."""
+    if "max_overlap" not in ds or ds["max_overlap"].size == 0:
+        return []
+    worst = float(ds["max_overlap"].max())
+    if worst <= OVERLAP_WARN:
+        return []
+    return [f"the largest DEM overlap reached {worst:.3g} of the disk diameter (valid range: up to about "
+            f"{OVERLAP_WARN:g}); the contacts are too soft for this flow (raise contact.k_n_over_m, or lower "
+            f"geometry.u_w)"]
+
+
 def plan(case, options) -> RunPlan:
     """The shear cell to the end of its averaging window; its result is the profile Dataset."""
     from granflow.simulation import WallTimeInterval
@@ -192,7 +209,7 @@ def plan(case, options) -> RunPlan:
     notes = (_run_attrs(case, model)["preset_note"],) if case.run.preset == "quick" else ()
     return RunPlan(model=model, stop={"stop_iteration": model.total_steps}, writers=ws, result=result,
                    cost_line=lambda: _cost_line(model), checkpoint_schedule=WallTimeInterval(case.run.checkpoint_wall_s),
-                   description="DEM shear cell", notes=notes)
+                   description="DEM shear cell", notes=notes, warnings=overlap_warnings)
 
 
 #: particle-steps per wall second of the serial kernel on this machine class, from a busy to
