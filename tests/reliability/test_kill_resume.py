@@ -27,7 +27,7 @@ TINY_BIN = ["--set", "numerics.dy=0.02", "--set", "numerics.dy_fine=0.02", "--se
             "--set", "geometry.fill_height=0.14", "--set", "geometry.extension=0.04", "--set", "output.t_end=0.1",
             "--set", "output.checkpoint_wall_s=0.05"]
 BIN = [CASES_DIR / "bin_ss.toml", *TINY_BIN]
-SMALL_DEM = ['run.preset="quick"', "geometry.h_over_d=10", "geometry.L_over_d=10", "geometry.nu=0.65",
+SMALL_DEM = ['run.preset="quick"', "geometry.h=0.1", "geometry.L=0.1", "geometry.eps_mean=0.65",
              "run.settle_strain=2", "run.average_strain=8", "run.n_bins=5", "run.n_blocks=2",
              "run.samples_per_block=3", "run.series_strain=0.5", "run.checkpoint_wall_s=0.05"]
 
