@@ -28,11 +28,14 @@ class NormalStress:
         self.fp = frictional_params
         # the bracket of the inversion: where the closure says P(eps) at rest stops rising
         self.eps_hi = self.fr.monotone_limit(frictional_params)
+        # bound once: total() runs inside the inversion's iterations
+        self._p_s = self.kin.pressure or self.kin.kinetic_pressure
+        self._p_c = self.fr.critical_pressure or self.fr.pressure_at_rest
 
     def total(self, eps, theta):
         """(P_tot, dP_tot/deps, dP_tot/dtheta) at div v = 0, where P_f = P_c (eq 20)."""
-        p_s, dp_s_deps, dp_s_dtheta, _ = self.kin.kinetic_pressure(eps, theta, self.kp)
-        p_c, dp_c = self.fr.pressure_at_rest(eps, self.fp)
+        p_s, dp_s_deps, dp_s_dtheta, _ = self._p_s(eps, theta, self.kp)
+        p_c, dp_c = self._p_c(eps, self.fp)
         return p_s + p_c, dp_s_deps + dp_c, dp_s_dtheta
 
     def invert(self, p, theta, guess=None, ftol=1e-14, max_iter=200):
