@@ -34,7 +34,7 @@ FIELDS = ("benchmark", "case", "figure", "unit", "peer", "peer_figure", "ratio",
           "machine", "date", "command", "note")
 
 #: a path of a machine: a token starting with "/", "~/" or a drive letter (after a space,
-#: "=", ":" or a quote), e.g. "/work/main/results" or "PYTHONPATH=/home/x/src"
+#: "=", ":" or a quote), e.g. "/srv/granflow/results" or "PYTHONPATH=/home/x/src"
 _ABSOLUTE = re.compile(r"""(^|[\s=:"'(,])(/|~/|[A-Za-z]:[\\/])""")
 _COMMIT = re.compile(r"^[0-9a-f]{7,40}$")
 

@@ -64,7 +64,7 @@ def test_latest_table_takes_the_newest_row_of_each_case():
     assert [r["figure"] for r in rt.newest_first(rows)] == [0.4, 0.45, 0.5]
 
 
-@pytest.mark.parametrize("command", ["/usr/bin/python benchmarks/bin.py", ".venv/bin/python benchmarks/bin_study_times.py /work/main/results",
+@pytest.mark.parametrize("command", ["/usr/bin/python benchmarks/bin.py", ".venv/bin/python benchmarks/bin_study_times.py /srv/granflow/results",
                                      "PYTHONPATH=/home/me/src python benchmarks/bin.py", "python ~/granflow/benchmarks/bin.py"])
 def test_append_row_refuses_an_absolute_path(tmp_path, command):
     path = tmp_path / "results.jsonl"
