@@ -13,14 +13,10 @@ from granflow.io.case_couette import CouetteCase
 from granflow.io.case_couette_cell import CouetteGeometry
 from granflow.io.case_dem import CouetteDEMCase
 from granflow.studies import couette as cs
+from tests.cli_checks import refused
 
 
-def _refused(capsys, argv, needle):
-    assert main(argv) == 2
-    err = capsys.readouterr().err
-    assert len(err.strip().splitlines()) == 1, err
-    assert needle in err, err
-    return err
+_refused = refused
 
 
 def test_one_geometry_model_for_both_case_kinds():

@@ -15,18 +15,12 @@ from granflow.dem.lammps import dump_text
 from granflow.errors import InputError
 from granflow.io.case import load_case
 from granflow.io.checkpoint import load_checkpoint, save_checkpoint
+from tests.cli_checks import refused
 
 COUETTE = ["cases/couette_ss.toml", "--quiet", "--set", "numerics.n_cells=40"]
 
 
-def _refused(capsys, argv, *needles):
-    assert main(argv) == 2
-    err = capsys.readouterr().err
-    assert len(err.strip().splitlines()) == 1, err
-    assert "Traceback" not in err
-    for needle in needles:
-        assert needle in err, err
-    return err
+_refused = refused
 
 
 # --------------------------------------------------------------------------- item 4: finite numbers

@@ -10,20 +10,14 @@ import pytest
 from granflow.cli import main
 from granflow.io.atomic import write_text
 from granflow.io.paths import LOCK_NAME, OutputLock
+from tests.cli_checks import refused
 
 COUETTE = ["cases/couette_ss.toml", "--quiet", "--set", "numerics.n_cells=40"]
 TINY = ["--set", "numerics.dy=0.02", "--set", "numerics.dy_fine=0.02", "--set", "geometry.height=0.2",
         "--set", "geometry.fill_height=0.14", "--set", "geometry.extension=0.04", "--set", "output.t_end=0.1"]
 
 
-def _refused(capsys, argv, *needles):
-    assert main(argv) == 2
-    err = capsys.readouterr().err
-    assert len(err.strip().splitlines()) == 1, err
-    assert "Traceback" not in err
-    for needle in needles:
-        assert needle in err, err
-    return err
+_refused = refused
 
 
 def _commands(out):
