@@ -84,6 +84,22 @@ def test_dem_bin_rows_come_from_the_dem_result_files(report):
     assert "(beverloo/conventions.md)" in report.read_text()
 
 
+def test_small_dem_bin_section_comes_from_its_result_file(report):
+    """The quick presets' small DEM bin (``make run``'s particles in the bin): its own section,
+    labelled, with the plateau W, the halves and the overlaps as its result file stores them."""
+    files = sorted((report.parent / "beverloo" / "runs").glob("bin_dem-bin_dem_small_tiny-*.nc"))
+    assert len(files) == 1
+    a = read_dataset(files[0]).attrs
+    text = report.read_text()
+    section = text.split("## The bin with particles: a small DEM bin")[1].split("\n## ")[0]
+    assert "QUICK PRESET" in section and "not the Beverloo study's bin" in section
+    w = f"{float(a['W_plateau']):.3g}" if a["plateau_found"] else "n/a"
+    assert f"| W [kg/(s m)] | {w} +- " in section
+    assert f"| plateau found | {'yes' if a['plateau_found'] else 'NO'} |" in section
+    assert f"| largest overlap / d (fill; discharge) | {float(a['overlap_max']):.3f}; " in section
+    assert f"{int(a['n_particles'])} disks" in section
+
+
 def _tol(path):
     import json
 

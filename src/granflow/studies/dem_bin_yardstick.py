@@ -45,6 +45,21 @@ def dem_bin_cases(preset: str = "quick", orifices=ORIFICES):
     return out
 
 
+#: the small DEM bin of ``granflow study paper``'s quick and tiny presets (``make run``): the
+#: shipped ``bin_dem_quick.toml`` (4 cm wide, a 6 cm bed of about 2 500 disks, D_o = 1 cm, 1 s of
+#: discharge; about 1.3e9 particle-steps, 4-5 minutes of one core) -- a yardstick that fits in
+#: ``make run``, not the Beverloo study's bin or orifices; ``tiny`` shrinks it to plumbing
+SMALL_BIN_PRESETS = {"quick": [], "tiny": PRESETS["tiny"] + ["geometry.orifice=0.008"]}
+
+
+def small_dem_bin_case(preset: str):
+    """The small DEM bin of ``preset`` (``SMALL_BIN_PRESETS``), or None where the preset has none
+    (``full``: the four-orifice yardstick, ``dem_bin_cases``, is the full preset's)."""
+    if preset not in SMALL_BIN_PRESETS:
+        return None
+    return load_case(cases_dir() / "bin_dem_quick.toml", SMALL_BIN_PRESETS[preset] + [f"name=bin_dem_small_{preset}"])
+
+
 def dem_bin_row(d_o, ds, d_mean) -> dict:
     """The plateau W of one DEM bin result with its standard error, rho_B, the bulk fraction and
     the run's wall time; ``d_mean`` the case's mean diameter [m]."""

@@ -35,7 +35,10 @@ def paper_study(out_dir="results", preset="quick", scheduler=None, progress=True
     """Run both studies into ``out_dir`` and write ``out_dir/report.md``; returns its path.
     ``grids``: the Beverloo grid check's levels (``beverloo.grid_levels``), default its own.
     ``dem``: the DEM bin at the four orifices beside both models in the Beverloo section, with
-    the conventions table (hours of DEM; cached with the closures study's yardstick)."""
+    the conventions table (hours of DEM; cached with the closures study's yardstick). The quick
+    and tiny presets also run the small DEM bin (``dem_bin_yardstick.small_dem_bin_case``: minutes,
+    so ``make run`` has particles in the bin too), reported in a section of its own."""
+    from granflow.studies.dem_bin_yardstick import small_dem_bin_case
     from granflow.studies.runs import run_many
 
     out_dir = Path(out_dir)
@@ -48,12 +51,19 @@ def paper_study(out_dir="results", preset="quick", scheduler=None, progress=True
         from granflow.studies.dem_bin_yardstick import dem_bin_cases
 
         dem_bins = [case for _, case in dem_bin_cases(preset, bv.ORIFICES)]
+    small = small_dem_bin_case(preset)
+    small_bins = [small] if small is not None else []
     couette_runs = out_dir / "couette" / "runs"
     beverloo_runs = out_dir / "beverloo" / "runs"
-    cases = [*dem_bins, dem_case, *cont_cases.values(), *(e[2] for e in bin_entries)]
-    dirs = ([out_dir / "closures" / "runs"] * len(dem_bins) + [couette_runs] * (1 + len(cont_cases))
-            + [beverloo_runs] * len(bin_entries))
-    run_many(cases, dirs, scheduler=scheduler, progress=progress, description="paper runs")
+    cases = [*dem_bins, dem_case, *small_bins, *cont_cases.values(), *(e[2] for e in bin_entries)]
+    dirs = ([out_dir / "closures" / "runs"] * len(dem_bins) + [couette_runs] + [beverloo_runs] * len(small_bins)
+            + [couette_runs] * len(cont_cases) + [beverloo_runs] * len(bin_entries))
+    paths = run_many(cases, dirs, scheduler=scheduler, progress=progress, description="paper runs")
+    small_run = None
+    if small is not None:
+        from granflow.io.netcdf import read_dataset
+
+        small_run = (small, read_dataset(paths[len(dem_bins) + 1]))
     t_runs = time.perf_counter() - t0
     couette = cs.couette_study(out_dir, preset, fit_phi=True, scheduler=scheduler, progress=progress)
     beverloo = bv.beverloo_study(out_dir, preset, cap=cap, scheduler=scheduler, progress=progress, grids=grids,
@@ -64,7 +74,7 @@ def paper_study(out_dir="results", preset="quick", scheduler=None, progress=True
 
     write_text(out_dir / "cases_resolved.json", json.dumps(resolved, indent=1, sort_keys=True))
     text = render_report(couette, beverloo, preset, cap, {"all runs": t_runs, "whole study": total},
-                         out_dir)
+                         out_dir, small_run)
     return write_text(out_dir / "report.md", text)
 
 
@@ -141,6 +151,43 @@ def beverloo_section(study, cap):
     return lines
 
 
+def small_bin_section(case, ds, beverloo):
+    """The small DEM bin of the quick presets: its plateau W with the evidence that it is one
+    (the detector's window, the two halves, the trend of the block means, the crossing count
+    against the slab flux), its bulk density and C on it, the overlaps; C of the continuum
+    models beside it, labelled, since their bins are other bins."""
+    a = ds.attrs
+    g = case.geometry
+    found = bool(a.get("plateau_found", 0))
+    lines = ["## The bin with particles: a small DEM bin", "",
+             f"QUICK PRESET: the DEM bin `{case.name}`, {g.width * 100:g} cm wide, a {g.fill_height * 100:g} cm bed "
+             f"held by recycling, D_o = {g.orifice * 100:g} cm, {int(a.get('n_particles', 0))} disks of "
+             f"{case.particles.d * 1000:g} mm +-{case.particles.spread * 100:g} %, dt = t_c/{case.numerics.dt_over_tc:g}: "
+             "small enough for `make run`, not the Beverloo study's bin or orifices (`--dem` adds those).", "",
+             "| quantity | value |", "|---|---|",
+             f"| plateau found | {'yes' if found else 'NO'} |",
+             f"| W [kg/(s m)] | {_fmt(float(a.get('W_plateau', math.nan)))} +- "
+             f"{_fmt(float(a.get('W_plateau_err', math.nan)), '.2g')} |",
+             f"| plateau window [s] | {_fmt(float(a.get('plateau_t_start', math.nan)))} - "
+             f"{_fmt(float(a.get('plateau_t_end', math.nan)))} |",
+             f"| W of the halves [kg/(s m)] | {_fmt(float(a.get('W_first_half', math.nan)))} / "
+             f"{_fmt(float(a.get('W_second_half', math.nan)))} |",
+             f"| trend of the block means [relative] | {_fmt(float(a.get('W_block_trend', math.nan)), '+.2g')} |",
+             f"| W from the crossing count / the slab flux | {_fmt(float(a.get('W_count_plateau', math.nan)))} / "
+             f"{_fmt(float(a.get('W_slab_plateau', math.nan)))} |",
+             f"| rho_B [kg/m^3] (area fraction {_fmt(float(a.get('eps_bulk', math.nan)), '.3f')}) | "
+             f"{_fmt(float(a.get('rho_B', math.nan)), '.4g')} |",
+             f"| C on its own rho_B | {_fmt(float(a.get('C_beverloo', math.nan)))} |",
+             f"| largest overlap / d (fill; discharge) | {_fmt(float(a.get('overlap_max', math.nan)), '.3f')}; "
+             f"{_fmt(float(a.get('overlap_max_discharge', math.nan)), '.3f')} |",
+             f"| wall time [s] | {_fmt(float(a.get('run_wall_time_s', math.nan)), '.0f')} |", ""]
+    fits = "; ".join(f"{m} {_fmt(beverloo.fits[m][0])}" for m in ("S-S", "S-R-O") if m in beverloo.fits)
+    if fits:
+        lines += [f"C of the continuum models on their own rho_B, from their bins above (other bins, other "
+                  f"orifices): {fits}.", ""]
+    return lines
+
+
 def couette_section(study):
     lines = ["## Couette cell: DEM against both continuum models (paper figs 3-4)", "",
              f"DEM: {study.dem.attrs.get('preset_note', '')}.", "",
@@ -186,7 +233,7 @@ def couette_section(study):
     return lines
 
 
-def render_report(couette, beverloo, preset, cap, wall, out_dir):
+def render_report(couette, beverloo, preset, cap, wall, out_dir, small_run=None):
     runs = []
     for folder in ("couette/runs", "beverloo/runs", "closures/runs"):
         for p in sorted((Path(out_dir) / folder).glob("*.nc")):
@@ -202,5 +249,7 @@ def render_report(couette, beverloo, preset, cap, wall, out_dir):
              "", "Resolved cases: `cases_resolved.json` beside this report.", "",
              "| kind | case | result file | wall time of the run [s] |", "|---|---|---|---|", *runs, ""]
     lines += beverloo_section(beverloo, cap)
+    if small_run is not None:
+        lines += small_bin_section(*small_run, beverloo)
     lines += couette_section(couette)
     return "\n".join(lines) + "\n"
