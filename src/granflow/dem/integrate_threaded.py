@@ -87,28 +87,33 @@ def gather_range(P, nb_start, tr_start, tr_k, PF, geom, lo, hi):
 def sum_records(acc, RW, W, wtargets, nw):
     """The step's records into ``acc``, each sum in particle order (so the same for any thread
     count): the largest overlap of RW[6], the rows' virial and counts RW[0:6]
-    (``VIRIAL_TARGETS``, with the walls' virial W[5:7]) and the first ``nw`` rows of the walls'
-    W (``wtargets``). One pass
-    over the particles with every sum side by side: the chains of dependent additions overlap
-    (row by row, the same sums cost about 20 us a step more on 1528 disks)."""
+    (``VIRIAL_TARGETS``, with the walls' virial W[5:7]) and the first ``nw`` (at most 5) rows of
+    the walls' W (``wtargets``). One pass over the particles with every sum a scalar of its own:
+    the chains of dependent additions overlap (row by row, the same sums cost about 20 us a step
+    more on 1528 disks; kept in a small array, each addition waits on a store and a load)."""
     mo = acc[A_MAXOVL]
-    s = np.zeros(6)
-    sw = np.zeros(max(nw, 1))
+    s0 = s1 = s2 = s3 = s4 = s5 = 0.0
+    w0 = w1 = w2 = w3 = w4 = 0.0
     for i in range(RW.shape[1]):
         if RW[6, i] > mo:
             mo = RW[6, i]
-        s[0] += RW[0, i]
-        s[1] += RW[1, i]
-        s[2] += RW[2, i] + W[5, i]   # the walls' virial joins the row's (W is zero without walls)
-        s[3] += RW[3, i] + W[6, i]
-        s[4] += RW[4, i]
-        s[5] += RW[5, i]
-        for r in range(nw):
-            sw[r] += W[r, i]
+        s0 += RW[0, i]
+        s1 += RW[1, i]
+        s2 += RW[2, i] + W[5, i]   # the walls' virial joins the row's (W is zero without walls)
+        s3 += RW[3, i] + W[6, i]
+        s4 += RW[4, i]
+        s5 += RW[5, i]
+        w0 += W[0, i]   # rows beyond the walls' nw are zero and are not added to acc below
+        w1 += W[1, i]
+        w2 += W[2, i]
+        w3 += W[3, i]
+        w4 += W[4, i]
     acc[A_MAXOVL] = mo
+    s = (s0, s1, s2, s3, s4, s5)
     for r in range(6):
         acc[VIRIAL_TARGETS[r]] += s[r]
-    for r in range(nw):
+    sw = (w0, w1, w2, w3, w4)
+    for r in range(min(nw, 5)):
         acc[wtargets[r]] += sw[r]
 
 
