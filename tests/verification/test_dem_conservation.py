@@ -89,6 +89,32 @@ def test_dem_history_carried_across_rebuilds():
     assert abs(a[2][0] - 50.0) > 1.0
 
 
+def test_dem_threaded_kernel_gives_the_same_bits_on_any_thread_count():
+    """The threaded kernel cuts its work into blocks from the neighbour list alone and sums each
+    particle's pairs and the blocks' diagnostics in fixed orders, so on one thread and on two it
+    gives the same state and the same accumulators, bit for bit (through rebuilds)."""
+    import numba
+
+    from granflow.dem import engine as E
+    from granflow.dem.cases import ShearCellParams, quick_preset, shear_cell
+
+    p = quick_preset(ShearCellParams(h=0.12, L=0.12, eps_mean=0.7, seed=2))
+    runs = []
+    before = numba.get_num_threads()
+    try:
+        for threads in (1, min(2, numba.config.NUMBA_NUM_THREADS)):
+            s = shear_cell(p)
+            numba.set_num_threads(threads)
+            state = (s.P, s.pid, s.nb_start, s.nb_j, s.H, s._geom, s._law, 400, s.acc)
+            runs.append(E.run_steps_threaded(*state)[:5] + (s.acc.copy(),))
+    finally:
+        numba.set_num_threads(before)
+    (a, b) = runs
+    assert a[5][E.A_REBUILDS] > 0 and a[5][E.A_CONTACTS] > 0
+    for u, w in zip(a, b):
+        assert u.dtype == w.dtype and np.array_equal(u, w)
+
+
 def test_dem_threaded_kernel_matches_serial():
     """The threaded force kernel (two race-free passes) follows the serial one to round-off,
     and gives bit-identical results run twice (deterministic)."""

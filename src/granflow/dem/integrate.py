@@ -39,7 +39,7 @@ from granflow.dem.layout import (A_CONTACTS, A_MAXOVL, A_REBUILDS, A_SLIDING, A_
                                  G_WALLS, IFX, IFY, II, IM, IOM, IR, ITQ, IVX, IVY, IWHI, IWLO, IX, IX0, IY, IY0,
                                  WALLS_BIN, WALLS_FLAT)
 from granflow.dem.neighbours import rebuild
-from granflow.dem.records import add_sums, put_column
+from granflow.dem.records import add_sums
 from granflow.dem.walls import walls_range
 
 
@@ -182,7 +182,7 @@ VIRIAL_TARGETS = (A_WXX, A_WXY, A_WYX, A_WYY, A_CONTACTS, A_SLIDING)
 
 
 @njit(cache=True, error_model="numpy")
-def pair_rows(P, nb_start, nb_j, H, geom, law, update, lo, hi, PF, RW, acc):
+def pair_rows(P, nb_start, nb_j, H, geom, law, update, lo, hi, PF, acc):
     """The pair loop, over the rows lo..hi-1 of the list: every listed pair's contact (the law of
     ``contact_kernels.pair_force``, with m_eff computed once per mass met in a row) and history,
     and the contact virial, counts and largest overlap. Out of contact a pair's history is forgotten (LAMMPS zeroes it likewise).
@@ -191,29 +191,26 @@ def pair_rows(P, nb_start, nb_j, H, geom, law, update, lo, hi, PF, RW, acc):
     the other branches, so each mode compiles to its own loop):
 
     * ``PF`` None (the serial kernel): each pair's force and torque are added to both of its
-      particles in P[IFX], P[IFY], P[ITQ] (row i's sum once at the end of the row), and the
-      sums go into ``acc``;
+      particles in P[IFX], P[IFY], P[ITQ] (row i's sum once at the end of the row);
     * ``PF`` an array (3, M) (the threaded kernel's first pass): each pair's force and tor3 are
-      stored in its slot of ``PF`` (zero out of contact) and each row's virial, counts and
-      largest overlap in ``RW[0:7, i]``; P's forces and ``acc`` are not touched, so rows run in
-      any order and on any thread.
+      stored in its slot of ``PF`` (zero out of contact); P's forces are not touched, so ranges
+      of rows run in any order and on any thread.
+
+    Either way the range's virial, counts and largest overlap go into ``acc`` (the threaded
+    kernel gives each range an ``acc`` of its own).
     """
     L, Ly, periodic_y, le, off, ule = box_of(geom)
     dt = geom[G_DT]
     kn, kt, gamman, gammat, xmu = law[0], law[1], law[2], law[3], law[4]
     x, y, vx, vy, om, rad, mass = P[IX], P[IY], P[IVX], P[IVY], P[IOM], P[IR], P[IM]
     fx, fy, tq = P[IFX], P[IFY], P[ITQ]
-    maxovl = 0.0
-    if PF is None:
-        maxovl = acc[A_MAXOVL]
+    maxovl = acc[A_MAXOVL]
     wxx = wxy = wyx = wyy = ncont = nslid = 0.0
     for i in range(lo, hi):
         xi, yi, vxi, vyi, omi, ri, mi = x[i], y[i], vx[i], vy[i], om[i], rad[i], mass[i]
         fxi = fyi = tqi = 0.0
         mlast = math.nan
         meff = 0.0
-        if PF is not None:
-            maxovl = wxx = wxy = wyx = wyy = ncont = nslid = 0.0
         for k in range(nb_start[i], nb_start[i + 1]):
             j = nb_j[k]
             dx, dy, dvx = sheared_image(xi - x[j], yi - y[j], L, Ly, periodic_y, le, off, ule)
@@ -264,11 +261,8 @@ def pair_rows(P, nb_start, nb_j, H, geom, law, update, lo, hi, PF, RW, acc):
             fx[i] += fxi
             fy[i] += fyi
             tq[i] += tqi
-        else:
-            put_column(RW, i, (wxx, wxy, wyx, wyy, ncont, nslid, maxovl))
-    if PF is None:
-        acc[A_MAXOVL] = maxovl
-        add_sums(acc, VIRIAL_TARGETS, (wxx, wxy, wyx, wyy, ncont, nslid))
+    acc[A_MAXOVL] = maxovl
+    add_sums(acc, VIRIAL_TARGETS, (wxx, wxy, wyx, wyy, ncont, nslid))
 
 
 # --------------------------------------------------------------------------- serial
@@ -290,9 +284,9 @@ def compute_forces(P, nb_start, nb_j, H, geom, law, update, acc, prof=None):
         fx[i] = mass[i] * gx
         fy[i] = mass[i] * gy
         tq[i] = 0.0
-    pair_rows(P, nb_start, nb_j, H, geom, law, update, 0, N, None, None, acc)
+    pair_rows(P, nb_start, nb_j, H, geom, law, update, 0, N, None, acc)
     t = lap(prof, P_PAIRS, t)
-    walls_range(P, geom, law, update, 0, N, None, acc)
+    walls_range(P, geom, law, update, 0, N, acc)
     lap(prof, P_WALLS, t)
 
 

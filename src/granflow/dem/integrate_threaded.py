@@ -2,14 +2,17 @@
 race-free parallel passes per step (docs/numerics.md#dem).
 
 The serial kernel adds each pair's force to both of its particles, which threads cannot do
-without races. Here the rows of the list are cut into one range per thread, and (1) each
-range runs ``integrate.pair_rows`` in its per-pair mode (each pair's force and history into
-per-pair arrays); (2) each range of particles sums the pairs of its own rows and of its
-transposed rows in a fixed order, then runs the same wall loop (``walls.walls_range``) and the
-same kick and drift (``integrate.kick_range``) as the serial kernel. The sums therefore do not
-depend on the number of threads or on where the ranges are cut: results are the same for any
-thread count (they differ from the serial kernel's only by the order of floating-point
-additions). Rebuilds, the skin test and the sums into the accumulators stay serial.
+without races. Here the rows of the list are cut into ``NBLOCKS`` blocks (about the same number
+of listed pairs each; threads take whole blocks), and (1) each block runs
+``integrate.pair_rows`` in its per-pair mode (each pair's force and history into per-pair
+arrays); (2) each block of particles sums the pairs of its own rows and of its transposed rows
+in a fixed order, then runs the same wall loop (``walls.walls_range``) and the same kick and
+drift (``integrate.kick_range``) as the serial kernel. The diagnostics of each block (virial,
+counts, largest overlap, what the walls take) go into the block's own accumulator row, added to
+the run's in block order after the step. The blocks are cut from the list alone, never from the
+thread count, and each particle's sum has a fixed order: results are the same for any thread
+count (they differ from the serial kernel's only by the order of floating-point additions).
+Rebuilds and the skin test stay serial.
 """
 from __future__ import annotations
 
@@ -17,9 +20,14 @@ import numpy as np
 from numba import njit, prange
 
 from granflow.dem.clock import P_KICK, P_OTHER, P_PAIRS, P_REBUILD, lap, mark
-from granflow.dem.layout import A_MAXOVL, A_STEPS, G_GX, G_GY, G_WALLS, IFX, IFY, IM, IR, ITQ, WALLS_BIN
-from granflow.dem.integrate import VIRIAL_TARGETS, kick_range, pair_rows, relist
-from granflow.dem.walls import NW, wall_targets, walls_range
+from granflow.dem.layout import A_MAXOVL, A_STEPS, G_GX, G_GY, IFX, IFY, IM, IR, ITQ, NACC
+from granflow.dem.integrate import kick_range, pair_rows, relist
+from granflow.dem.walls import walls_range
+
+#: the blocks of rows (and particles) of the threaded step: threads take whole blocks, so
+#: results do not depend on the thread count up to NBLOCKS threads (more threads than blocks
+#: idle); the blocks' accumulators are added in block order
+NBLOCKS = 16
 
 
 @njit(cache=True, error_model="numpy")
@@ -84,84 +92,73 @@ def gather_range(P, nb_start, tr_start, tr_k, PF, geom, lo, hi):
 
 
 @njit(cache=True, error_model="numpy")
-def sum_records(acc, RW, W, wtargets, nw):
-    """The step's records into ``acc``, each sum in particle order (so the same for any thread
-    count): the largest overlap of RW[6], the rows' virial and counts RW[0:6]
-    (``VIRIAL_TARGETS``, with the walls' virial W[5:7]) and the first ``nw`` (at most 5) rows of
-    the walls' W (``wtargets``). One pass over the particles with every sum a scalar of its own:
-    the chains of dependent additions overlap (row by row, the same sums cost about 20 us a step
-    more on 1528 disks; kept in a small array, each addition waits on a store and a load)."""
-    mo = acc[A_MAXOVL]
-    s0 = s1 = s2 = s3 = s4 = s5 = 0.0
-    w0 = w1 = w2 = w3 = w4 = 0.0
-    for i in range(RW.shape[1]):
-        if RW[6, i] > mo:
-            mo = RW[6, i]
-        s0 += RW[0, i]
-        s1 += RW[1, i]
-        s2 += RW[2, i] + W[5, i]   # the walls' virial joins the row's (W is zero without walls)
-        s3 += RW[3, i] + W[6, i]
-        s4 += RW[4, i]
-        s5 += RW[5, i]
-        w0 += W[0, i]   # rows beyond the walls' nw are zero and are not added to acc below
-        w1 += W[1, i]
-        w2 += W[2, i]
-        w3 += W[3, i]
-        w4 += W[4, i]
-    acc[A_MAXOVL] = mo
-    s = (s0, s1, s2, s3, s4, s5)
-    for r in range(6):
-        acc[VIRIAL_TARGETS[r]] += s[r]
-    sw = (w0, w1, w2, w3, w4)
-    for r in range(min(nw, 5)):
-        acc[wtargets[r]] += sw[r]
+def add_blocks(acc, B):
+    """The blocks' accumulators B (NBLOCKS, NACC) into ``acc``, in block order: the largest
+    overlap as a maximum, every other entry as a sum (entries no block touched stay as they are)."""
+    for e in range(B.shape[1]):
+        if e == A_MAXOVL:
+            mo = acc[e]
+            for c in range(B.shape[0]):
+                if B[c, e] > mo:
+                    mo = B[c, e]
+            acc[e] = mo
+            continue
+        s = 0.0
+        touched = False
+        for c in range(B.shape[0]):
+            if B[c, e] != 0.0:
+                s += B[c, e]
+                touched = True
+        if touched:
+            acc[e] += s
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
-def _pairs_threaded(P, nb_start, nb_j, H, PF, RW, geom, law, chunks, acc):
-    """Pass 1: ``pair_rows`` in its per-pair mode, one range of rows per task: each pair's force
-    and tor3 into PF, each row's virial, counts and largest overlap into RW (``acc`` untouched)."""
+def _pairs_threaded(P, nb_start, nb_j, H, PF, geom, law, chunks, B):
+    """Pass 1: ``pair_rows`` in its per-pair mode, one block of rows per task: each pair's force
+    and tor3 into PF, the block's virial, counts and largest overlap into its row of B (zeroed
+    here: the step's first touch of it)."""
     for c in prange(chunks.size - 1):
-        pair_rows(P, nb_start, nb_j, H, geom, law, True, chunks[c], chunks[c + 1], PF, RW, acc)
+        blk = B[c]
+        blk[:] = 0.0
+        pair_rows(P, nb_start, nb_j, H, geom, law, True, chunks[c], chunks[c + 1], PF, blk)
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
-def _particles_threaded(P, nb_start, tr_start, tr_k, PF, RW, W, d2, dmax, geom, law, chunks, acc, closing, opening):
-    """Pass 2, one range of particles per task: gather the pair forces (with gravity), add the
-    walls (what they take, and their virial, into W; ``sum_records`` adds them up), then the
-    closing half kick and, if ``opening``, the next step's opening kick and drift (the range's
-    largest squared displacement into dmax[c]). Without ``closing`` (the batch's first opening kick)
-    only the kick and drift."""
+def _particles_threaded(P, nb_start, tr_start, tr_k, PF, d2, dmax, geom, law, chunks, B, closing, opening):
+    """Pass 2, one block of particles per task: gather the pair forces (with gravity), add the
+    walls (what they take into the block's row of B), then the closing half kick and, if
+    ``opening``, the next step's opening kick and drift (the block's largest squared
+    displacement into dmax[c]). Without ``closing`` (the batch's first opening kick) only the
+    kick and drift."""
     for c in prange(chunks.size - 1):
         lo = chunks[c]
         hi = chunks[c + 1]
         if closing:
             gather_range(P, nb_start, tr_start, tr_k, PF, geom, lo, hi)
-            walls_range(P, geom, law, True, lo, hi, W, acc)
+            walls_range(P, geom, law, True, lo, hi, B[c])
         dmax[c] = kick_range(P, geom, lo, hi, closing, opening, d2)
 
 
 @njit(cache=True, error_model="numpy")
-def run_steps_threaded(P, pid, nb_start, nb_j, H, geom, law, nsteps, acc, nthreads, prof=None):
-    """``run_steps`` on numba threads: two parallel passes per step, the rows and particles cut
-    into ``nthreads`` ranges (pairs; then per particle gather, walls, kicks and drift);
-    rebuilds, the skin check and the sums stay serial. ``prof``: as ``run_steps``'s, with the
-    second pass (gather, walls, kicks, drift) under "integration"."""
+def run_steps_threaded(P, pid, nb_start, nb_j, H, geom, law, nsteps, acc, prof=None):
+    """``run_steps`` on numba threads (as many as the caller set with ``numba.set_num_threads``;
+    the blocks do not depend on it): two parallel passes per step
+    (pairs; then per particle gather, walls, kicks and drift); rebuilds, the skin check and the
+    blocks' sums stay serial. ``prof``: as ``run_steps``'s, with the second pass (gather,
+    walls, kicks, drift) under "integration"."""
     N = P.shape[1]
     ok = True
     if nsteps <= 0:
         return P, pid, nb_start, nb_j, H, ok
     tr_start, tr_k = transpose_list(nb_start, nb_j, N)
     PF = np.empty((3, nb_j.size))
-    chunks = row_chunks(nb_start, nthreads)
-    RW = np.zeros((7, N))
-    W = np.zeros((NW, N))
+    chunks = row_chunks(nb_start, NBLOCKS)
+    B = np.zeros((NBLOCKS, NACC))
     d2 = np.empty(N)
-    dmax = np.zeros(chunks.size - 1)
-    walls = geom[G_WALLS] != 0.0
-    nwf = 5 if geom[G_WALLS] == WALLS_BIN else 4
+    dmax = np.zeros(NBLOCKS)
     t = mark(prof)
-    _particles_threaded(P, nb_start, tr_start, tr_k, PF, RW, W, d2, dmax, geom, law, chunks, acc, False, True)
+    _particles_threaded(P, nb_start, tr_start, tr_k, PF, d2, dmax, geom, law, chunks, B, False, True)
     maxd = dmax.max()
     t = lap(prof, P_KICK, t)
     for step in range(nsteps):
@@ -172,15 +169,14 @@ def run_steps_threaded(P, pid, nb_start, nb_j, H, geom, law, nsteps, acc, nthrea
         if rebuilt:
             tr_start, tr_k = transpose_list(nb_start, nb_j, N)
             PF = np.empty((3, nb_j.size))
-            chunks = row_chunks(nb_start, nthreads)
+            chunks = row_chunks(nb_start, NBLOCKS)
         t = lap(prof, P_REBUILD, t)
-        _pairs_threaded(P, nb_start, nb_j, H, PF, RW, geom, law, chunks, acc)
+        _pairs_threaded(P, nb_start, nb_j, H, PF, geom, law, chunks, B)
         t = lap(prof, P_PAIRS, t)
         opening = step < nsteps - 1
-        _particles_threaded(P, nb_start, tr_start, tr_k, PF, RW, W, d2, dmax, geom, law, chunks, acc, True, opening)
+        _particles_threaded(P, nb_start, tr_start, tr_k, PF, d2, dmax, geom, law, chunks, B, True, opening)
         t = lap(prof, P_KICK, t)
-        # serial sums in a fixed order: the diagnostics do not depend on the thread count
-        sum_records(acc, RW, W, wall_targets(geom), nwf if walls else 0)
+        add_blocks(acc, B)   # serial, in block order: the diagnostics do not depend on the thread count
         if opening:
             maxd = dmax.max()
         acc[A_STEPS] += 1.0

@@ -1,18 +1,10 @@
-"""Small helpers of the step kernels for their per-row and per-particle records: a tuple of
-values stored into a column, a tuple of sums added to accumulator entries
+"""A small helper of the step kernels: a tuple of sums added to accumulator entries
 (docs/numerics.md#dem)."""
 from __future__ import annotations
 
 from numba import njit
 
-__all__ = ["add_sums", "put_column"]
-
-
-@njit(cache=True, inline="always", error_model="numpy")
-def put_column(X, i, values):
-    """X[r, i] = values[r] for every r of the tuple ``values``."""
-    for r in range(len(values)):
-        X[r, i] = values[r]
+__all__ = ["add_sums"]
 
 
 @njit(cache=True, inline="always", error_model="numpy")

@@ -216,7 +216,7 @@ class DEMSystem:
             import numba
 
             numba.set_num_threads(self.threads)
-            out = E.run_steps_threaded(*state, self.threads, prof)
+            out = E.run_steps_threaded(*state, prof)
         else:
             out = E.run_steps(*state, prof)
         self.P, self.pid, self.nb_start, self.nb_j, self.H, ok = out

@@ -4,13 +4,11 @@ Two kinds, chosen by the geometry flag ``G_WALLS``: the flat walls y = 0 and y =
 along x (``WALLS_FLAT``: the shear cell; the law of ``contact_kernels.wall_contact``) and the
 bin's plate, orifice edges and side walls (``WALLS_BIN``: ``bin_walls.bin_wall_particle``).
 
-``walls_range`` adds the walls' forces to the particles lo..hi-1 and says what the walls take
-(their forces, and their part of the contact virial). Where that goes is the mode, fixed at
-compile time by the type of ``W`` (as in ``integrate.pair_rows``): ``W`` None sums it over the
-particles into ``acc`` (the serial kernel); ``W`` an array stores each particle's share in its
-column (the threaded kernel, which sums the columns afterwards in a fixed order). The
-per-particle functions take and return scalars only: an array handed to an inlined function
-costs its reference counting at every call, which for the walls was ten times their work.
+``walls_range`` adds the walls' forces to the particles lo..hi-1 and sums what the walls take
+(their forces, and their part of the contact virial) into ``acc``: the serial kernel's
+accumulators, or the threaded kernel's own record of the range. The per-particle functions take
+and return scalars only: an array handed to an inlined function costs its reference counting at
+every call, which for the walls was ten times their work.
 """
 from __future__ import annotations
 
@@ -18,17 +16,13 @@ from numba import njit
 
 from granflow.dem.bin_walls import bin_wall_particle, wall_params
 from granflow.dem.contact_kernels import wall_contact
-from granflow.dem.records import add_sums, put_column
+from granflow.dem.records import add_sums
 from granflow.dem.layout import (A_BIN_FX_LEFT, A_BIN_FX_PLATE, A_BIN_FX_RIGHT, A_BIN_FY_PLATE, A_BIN_FY_SIDES,
                                  A_FX_HI, A_FX_LO, A_FY_HI, A_FY_LO, A_WYX, A_WYY, G_DT, G_LY, G_UHI, G_ULO,
                                  G_WALLS, IBP1, IBP2, IBSL, IBSR, IFX, IFY, IM, IOM, IR, ITQ, IVX, IVY, IWHI,
                                  IWLO, IY, IX, WALLS_BIN, WALLS_FLAT)
 
-__all__ = ["NW", "flat_wall", "walls_range", "wall_targets"]
-
-#: rows of a particle's wall record: the walls' forces (flat: lower x, y, upper x, y; bin: plate
-#: x, y, left x, right x, sides y), then the wall contacts' virial yx and yy
-NW = 7
+__all__ = ["flat_wall", "walls_range", "wall_targets"]
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -71,10 +65,9 @@ def far_from_walls(kind, x, y, rad, Ly, bw):
 
 
 @njit(cache=True, error_model="numpy")
-def walls_range(P, geom, law, update, lo, hi, W, acc):
+def walls_range(P, geom, law, update, lo, hi, acc):
     """The walls' forces and torques added to P[IFX], P[IFY], P[ITQ] of the particles lo..hi-1,
-    their histories advanced; what the walls take into ``acc`` (``W`` None) or into W[0:NW, i]
-    (module doc). Nothing for a box without walls."""
+    their histories advanced; what the walls take summed into ``acc`` (module doc). Nothing for a box without walls."""
     kind = geom[G_WALLS]
     if kind != WALLS_FLAT and kind != WALLS_BIN:
         return
@@ -105,8 +98,6 @@ def walls_range(P, geom, law, update, lo, hi, W, acc):
                 if bw[4] != 0.0:
                     P[IBSL, i] = 0.0
                     P[IBSR, i] = 0.0
-            if W is not None:
-                put_column(W, i, (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0))
             continue
         if kind == WALLS_FLAT:
             a, b, c, h, w0, w1, v1, v2 = flat_wall(y[i], 1.0, ulo, rad[i], vx[i], vy[i], om[i], m[i],
@@ -129,20 +120,16 @@ def walls_range(P, geom, law, update, lo, hi, W, acc):
             fx[i] += wa
             fy[i] += wb
             tq[i] += wc
-        if W is None:
-            s0 += w0
-            s1 += w1
-            s2 += w2
-            s3 += w3
-            s4 += w4
-            s5 += v1
-            s5 += v3
-            s6 += v2
-            s6 += v4
-        else:
-            put_column(W, i, (w0, w1, w2, w3, w4, v1 + v3, v2 + v4))
-    if W is None:
-        if kind == WALLS_BIN:
-            add_sums(acc, wall_targets(geom), (s0, s1, s2, s3, s4))
-        else:
-            add_sums(acc, (A_FX_LO, A_FY_LO, A_FX_HI, A_FY_HI, A_WYX, A_WYY), (s0, s1, s2, s3, s5, s6))
+        s0 += w0
+        s1 += w1
+        s2 += w2
+        s3 += w3
+        s4 += w4
+        s5 += v1
+        s5 += v3
+        s6 += v2
+        s6 += v4
+    if kind == WALLS_BIN:
+        add_sums(acc, wall_targets(geom), (s0, s1, s2, s3, s4))
+    else:
+        add_sums(acc, (A_FX_LO, A_FY_LO, A_FX_HI, A_FY_HI, A_WYX, A_WYY), (s0, s1, s2, s3, s5, s6))
