@@ -117,16 +117,18 @@ def test_without_the_dem_bin_goal_b_is_not_judged():
 
 
 def test_run_many_records_an_aborted_run(tmp_path):
-    """A case whose model aborts (mu(I)-phi(I) in the quick bin: its time step collapses within
-    0.02 s, the measured outcome) is a RunFailed in its place with record_failures, and raises
-    RunAborted without it; nothing is cached for it either way."""
+    """A case whose model aborts (mu(I)-phi(I) in the quick bin with P_phi unfaded in the dilute
+    cells, phi_eps_min = 1e-6: its time step collapses within 0.02 s, the measured outcome) is a
+    RunFailed in its place with record_failures, and raises RunAborted without it; nothing is
+    cached for it either way."""
     import granflow
     from granflow.errors import RunAborted
     from granflow.studies.beverloo import PRESETS
     from granflow.studies.runs import cached_result, run_many
 
     case = granflow.load_case("cases/bin_mui.toml", PRESETS["quick"] + [
-        "geometry.orifice=0.02", 'frictional.dilatancy="phi_I"', "output.t_end=0.05"])
+        "geometry.orifice=0.02", 'frictional.dilatancy="phi_I"', "frictional.phi_eps_min=1e-6",
+        "output.t_end=0.05"])
     out = run_many([case], tmp_path, progress=False, record_failures=True)
     assert isinstance(out[0], RunFailed) and "time step" in out[0].message
     assert cached_result(case, tmp_path) is None

@@ -9,7 +9,8 @@ Kind ``"frictional"``, name ``"mu_i"``; the case block ``MuISpec`` selects the v
   phi(I) inverted (``granflow.closures.inertial.PHI_FORMS``): at a solids fraction eps the
   law gives I(eps), hence P_phi = rho_s (d gamma_dot / I(eps))^2, which rises with the shear
   and with eps, as the DEM cell shows (``granflow study rheology``). ``dilatancy = "none"``
-  leaves only the packing law below, the incompressible limit.
+  leaves only the packing law below, the incompressible limit. With ``phi_eps_min`` set,
+  P_phi is faded by (eps/phi_eps_min)^2 below that fraction (``dilatancy_pressure``).
 
 In every variant
 
@@ -64,6 +65,8 @@ class MuIParams:
     dilatancy : "none" (incompressible) or "phi_I" (pressure from phi(I) inverted)
     phi_form, phi_max, phi_coeff : the phi(I) law ("linear": phi_max - a I, "ratio":
         phi_max/(1 + b I); phi_coeff is a or b)
+    phi_eps_min : below this solids fraction P_phi is faded by (eps/phi_eps_min)^2; None: not
+        faded (dilatancy_pressure)
     pressure_law : the packing law, "johnson_jackson" (eq 19) or "stiff" (eq 17)
     eps_max, eps_min, Fr, r, s : its coefficients (eps_min, Fr, r, s only for eq 19)
     gdot0 : strain-rate regularisation [1/s]
@@ -82,6 +85,7 @@ class MuIParams:
     phi_form: str = "linear"
     phi_max: float = 0.63
     phi_coeff: float = 0.3
+    phi_eps_min: float | None = None
     pressure_law: str = "johnson_jackson"
     eps_max: float = 0.65
     eps_min: float = 0.5
@@ -107,6 +111,9 @@ class MuIParams:
         if not (0.0 < self.phi_max < 1.0 and self.phi_coeff > 0.0):
             raise ValueError(f"phi_max = {self.phi_max!r}, phi_coeff = {self.phi_coeff!r}: allowed 0 < phi_max < 1, "
                              "phi_coeff > 0")
+        if self.phi_eps_min is not None and not 0.0 < self.phi_eps_min <= self.phi_max:
+            raise ValueError(f"phi_eps_min = {self.phi_eps_min!r}: allowed 0 < phi_eps_min <= phi_max = "
+                             f"{self.phi_max!r}, or None")
         if self.pressure_law not in ("johnson_jackson", "stiff"):
             raise ValueError(f"pressure_law = {self.pressure_law!r}: allowed 'johnson_jackson' or 'stiff'")
         if not 0.0 < self.eps_max < 1.0:
@@ -149,7 +156,8 @@ def _variants() -> dict:
             "stiff": MuIParams(pressure_law="stiff", gdot0=1e-3),
             "phi_I-linear": MuIParams(dilatancy="phi_I", pressure_law="stiff", phi_max=0.63, eps_max=0.63),
             "phi_I-ratio-regularised": MuIParams(dilatancy="phi_I", form="regularised", phi_form="ratio",
-                                                 phi_max=0.6, phi_coeff=0.5)}
+                                                 phi_max=0.6, phi_coeff=0.5),
+            "phi_I-faded": MuIParams(dilatancy="phi_I", phi_max=0.63, phi_eps_min=0.45)}
 
 
 def _rate_dependent(params: MuIParams) -> bool:
@@ -164,7 +172,16 @@ def _monotone_limit(params: MuIParams) -> float:
 def dilatancy_pressure(eps, gdot, params: MuIParams):
     """P_phi = rho_s (d gamma_dot / I(eps))^2 with I(eps) the phi(I) law inverted, held at
     I_MIN_PHI near phi_max, and dP_phi/deps at fixed gamma_dot. Zero where the law gives
-    I(eps) = inf (eps <= 0)."""
+    I(eps) = inf (eps <= 0).
+
+    With ``params.phi_eps_min`` set, P_phi is multiplied by w = min(1, eps/phi_eps_min)^2.
+    The linear law's I(eps) tends to phi_max/a as eps -> 0, so unfaded its P_phi does not
+    vanish in the dilute limit: in a nearly empty cell (the free-fall jet, the spray over the
+    bed) a pressure of the bed's size acts on 1e-4 of its mass, and since P_phi ~ gamma_dot^2
+    while mu_f ~ gamma_dot, the normal stress of a cell that extends grows more compressive
+    with the extension rate (a negative longitudinal viscosity where P_pack = 0): the bin
+    runs away there (docs/physics.md#mu-i). The fade gives P_phi ~ eps^2, the ratio law's
+    dilute limit, and leaves phi(I) unchanged at and above phi_eps_min."""
     _, inverse, d_inverse, _, _ = PHI_FORMS[params.phi_form]
     eps = np.asarray(eps, dtype=float)
     safe = np.maximum(eps, 1e-12)
@@ -175,6 +192,10 @@ def dilatancy_pressure(eps, gdot, params: MuIParams):
     p = scale / I**2
     # dP/deps = -2 P / I * dI/deps, zero where I is held
     dp = np.where(held, 0.0, -2.0 * p / I * d_inverse(safe, params.phi_max, params.phi_coeff))
+    if params.phi_eps_min is not None:
+        w = np.minimum(safe / params.phi_eps_min, 1.0)
+        dw = np.where(safe < params.phi_eps_min, 2.0 * w / params.phi_eps_min, 0.0)
+        p, dp = w**2 * p, w**2 * dp + dw * p
     return np.where(eps > 0.0, p, 0.0), np.where(eps > 0.0, dp, 0.0)
 
 
@@ -214,6 +235,8 @@ class MuISpec(InertialSpecBase):
     phi_form: Literal["linear", "ratio"] = "linear"
     phi_max: float = Field(0.63, gt=0.0, lt=1.0, description="phi(I) at I = 0 [-]")
     phi_coeff: float = Field(0.3, gt=0.0, description="a (linear) or b (ratio) of phi(I) [-]")
+    phi_eps_min: float | None = Field(None, gt=0.0, lt=1.0, description="below this eps, P_phi is faded by "
+                                      "(eps/phi_eps_min)^2 (None: not faded) [-]")
     mu_f_max: float | None = Field(None, gt=0.0, description="optional cap on mu_f [Pa s]")
 
     @model_validator(mode="after")
@@ -221,6 +244,8 @@ class MuISpec(InertialSpecBase):
         if self.dilatancy == "phi_I" and not self.phi_max <= self.eps_max:
             raise ValueError(f"phi_max = {self.phi_max!r}: must not exceed eps_max = {self.eps_max!r} (phi(I) is "
                              "the flowing state's fraction; the packing law takes over at eps_max)")
+        if self.phi_eps_min is not None and not self.phi_eps_min <= self.phi_max:
+            raise ValueError(f"phi_eps_min = {self.phi_eps_min!r}: must not exceed phi_max = {self.phi_max!r}")
         if self.form == "regularised" and self.mu_static < self.mu_2:
             try:
                 RegularisedMuI(self.mu_static, self.mu_2, self.I_0, self.alpha, self.mu_inf)
@@ -232,7 +257,7 @@ class MuISpec(InertialSpecBase):
         return MuIParams(d_p=particles.d, rho_s=particles.rho_s, mu_static=self.mu_static, mu_2=self.mu_2,
                          I_0=self.I_0, form=self.form, alpha=self.alpha, mu_inf=self.mu_inf, dilatancy=self.dilatancy,
                          phi_form=self.phi_form, phi_max=self.phi_max, phi_coeff=self.phi_coeff,
-                         pressure_law=self.pressure_law, eps_max=self.eps_max, eps_min=self.eps_min, Fr=self.Fr,
+                         phi_eps_min=self.phi_eps_min, pressure_law=self.pressure_law, eps_max=self.eps_max, eps_min=self.eps_min, Fr=self.Fr,
                          r=self.r, s=self.s, gdot0=self.gdot0, mu_f_max=self.mu_f_max)
 
 
