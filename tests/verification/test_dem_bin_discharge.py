@@ -94,6 +94,38 @@ def test_recycling_holds_the_count_and_the_bed(recycled):
     assert np.ptp(r["bed_height"][dis][20:]) < 2 * d
 
 
+def test_recycling_band_takes_more_disks_at_once_than_a_line_can():
+    """25 disks below the recycle line at once in a 1.5 cm bin: a line at the insertion height
+    holds at most W / d = 15 of them (fewer at random), the band of ``insert_band`` (1 cm,
+    here cut to about 0.5 cm by the box's top) has room for all (an area fraction of ~0.25). Each is put in the band, on no other disk, the count held;
+    with a zero band (a line) some are left waiting (``n_waiting``), tried again later."""
+    out = {}
+    for band in (0.0, 0.01):
+        m = small_bin(insert_band=band)
+        while m.phase == 0:
+            m.step()
+        s = m.system
+        low = np.argsort(s.P[E.IY])[::-1][:25]    # the 25 highest disks, moved below the line
+        pids = set(s.pid[low].tolist())            # (by id: the relocation re-sorts the disks)
+        s.relocate(low, s.P[E.IX, low], np.full(25, m.params.recycle_y - 2 * d), 0.0, -1.0)
+        n_before = s.n
+        m._leave()
+        y = s.P[E.IY]
+        moved = np.array([k for k in range(s.n) if s.pid[k] in pids])
+        out[band] = m.n_waiting
+        assert s.n == n_before
+        placed = moved[y[moved] >= m.y_insert - 1e-12]
+        assert placed.size + m.n_waiting == 25
+        assert np.all(y[placed] <= m.y_insert + band + 1e-12)
+        # no placed disk overlaps any other disk
+        for k in placed:
+            dist = np.hypot(s.P[E.IX] - s.P[E.IX, k], y - y[k])
+            dist[k] = np.inf
+            assert np.all(dist >= s.P[E.IR] + s.P[E.IR, k] - 1e-12)
+    assert out[0.01] == 0
+    assert out[0.0] >= 25 - 15
+
+
 def test_flow_starts_soon_after_opening(recycled):
     m, r = recycled
     t = r["time"] - m.t_open

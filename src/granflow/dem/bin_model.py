@@ -11,11 +11,17 @@ below the recycle line and makes a time-series row. Every event falls on a fixed
 (the record and check intervals are whole numbers of steps, counted from the opening), so a
 run resumed from a checkpoint takes exactly the steps of an uninterrupted one.
 
-Recycling (``recycle`` True): a disk below the line is put back at a random free x (it
-overlaps nothing) on the insertion line, ``insert_gap`` above the top of the settled bed
-(measured at the opening: its 99.5th percentile height plus a diameter), with velocity
-``v_insert`` downwards and no spin or history; it falls the gap onto the bed. The count and
-the fill height are held.
+Recycling (``recycle`` True): a disk below the line is put back at a random free spot (it
+overlaps nothing) in the insertion band, from ``insert_gap`` above the top of the settled bed
+(measured at the opening: its 99.5th percentile height plus a diameter) up to ``insert_band``
+higher, with velocity ``v_insert`` downwards and no spin or history; it falls onto the bed.
+The band, not a line, because a line of disks nearly at rest is cleared only as fast as they
+fall their own diameter (~14 ms for 1 mm): an 8 cm line takes about 6 disks per ms, less than
+the 14-20 mm orifices discharge (7-10 per ms), and the first runs lost their fill height that
+way (20 to 16 cm at 16 mm, with thousands of disks falling below the bin). A disk that finds no
+room stays below and is tried again at the next record; their number is recorded
+(``n_waiting``) and the run warns when they pile up or the bed sinks. The count and the fill
+height are held.
 Without recycling the disk is removed (the plain emptying discharge); the counts say how many.
 """
 from __future__ import annotations
@@ -34,7 +40,7 @@ __all__ = ["BinDEMModel", "SERIES"]
 
 SERIES = ("time", "phase", "n_bin", "n_total", "area_down", "area_up", "W_slab", "eps_bulk", "kinetic_energy",
           "potential_scale", "bed_height", "plate_force_y", "side_force_y", "n_recycled", "n_removed",
-          "max_overlap", "overlap_max_now", "overlap_p999_now", "overlap_x", "overlap_y")
+          "max_overlap", "overlap_max_now", "overlap_p999_now", "overlap_x", "overlap_y", "n_waiting")
 
 
 class BinDEMModel(SystemStepper):
@@ -43,7 +49,7 @@ class BinDEMModel(SystemStepper):
     def __init__(self, params: BinDEMParams, t_discharge=2.0, recycle=True, settle_ke=1e-6, settle_min=0.2,
                  settle_max=1.0, settle_check=0.01, record_interval=1e-3, field_from=0.3, field_interval=5e-3,
                  field_dx=0.002, field_dy=0.0025, slab_over_d=2.0, bulk_window=(0.03, 0.06, 0.04),
-                 v_insert=0.01, insert_gap=0.005, threads=1, system: DEMSystem | None = None):
+                 v_insert=0.01, insert_gap=0.005, insert_band=0.02, threads=1, system: DEMSystem | None = None):
         self.params = p = params
         dt = p.dt
         self.t_discharge = float(t_discharge)
@@ -61,7 +67,9 @@ class BinDEMModel(SystemStepper):
         self.bulk_window = tuple(float(v) for v in bulk_window)
         self.v_insert = float(v_insert)
         self.insert_gap = float(insert_gap)
-        self.y_insert = math.nan     # set at the opening
+        self.insert_band = float(insert_band)
+        self.y_insert = math.nan     # set at the opening (the band's bottom)
+        self.n_waiting = 0           # disks below the recycle line that found no room yet
         self.system = system if system is not None else bin_system(p, threads=threads)
         self.n0 = self.system.n
         self.phase = 0
@@ -161,25 +169,31 @@ class BinDEMModel(SystemStepper):
         x = sys_.P[E.IX].copy()
         y = sys_.P[E.IY].copy()
         r = sys_.P[E.IR]
-        near = np.abs(y - self.y_insert) < 2.5 * self.params.d * (1.0 + self.params.spread)
+        y0 = self.y_insert
+        y1 = max(y0, min(y0 + self.insert_band, sys_.box.Ly - self.params.d))
+        reach = 2.5 * self.params.d * (1.0 + self.params.spread)
+        near = (y > y0 - reach) & (y < y1 + reach)
         xs, ys, rs = x[near], y[near], r[near]
-        put, px = [], []
+        put, px, py = [], [], []
         W = self.params.width
         for i in low:
             ri = r[i]
-            for _ in range(20):   # a free spot on the insertion line (the rain there is dilute)
+            for _ in range(20):   # a free spot in the band (the rain there is dilute)
                 xi = rng.uniform(ri, W - ri)
-                if not np.any((xs - xi) ** 2 + (ys - self.y_insert) ** 2 < (rs + ri) ** 2):
+                yi = rng.uniform(y0, y1) if y1 > y0 else y0
+                if not np.any((xs - xi) ** 2 + (ys - yi) ** 2 < (rs + ri) ** 2):
                     break
             else:
                 continue   # no room now: it stays below and is put back at the next record
-            xs, ys, rs = np.append(xs, xi), np.append(ys, self.y_insert), np.append(rs, ri)
+            xs, ys, rs = np.append(xs, xi), np.append(ys, yi), np.append(rs, ri)
             put.append(i)
             px.append(xi)
+            py.append(yi)
+        self.n_waiting = int(low.size - len(put))
         if put:
             idx = np.array(put, dtype=np.int64)
             pids = sys_.pid[idx].copy()
-            sys_.relocate(idx, np.array(px), np.full(len(put), self.y_insert), 0.0, -self.v_insert)
+            sys_.relocate(idx, np.array(px), np.array(py), 0.0, -self.v_insert)
             self.above[pids] = True
             self.n_recycled += len(put)
 
@@ -202,7 +216,8 @@ class BinDEMModel(SystemStepper):
                slab_flux(y, P[E.IVY], P[E.IR], p.rho_s, p.plate_y, self.slab_h),
                window_fraction(P[E.IX], y, P[E.IR], c - 0.5 * bw, c + 0.5 * bw, p.plate_y + ylo, p.plate_y + yhi),
                et + er, self.potential_scale(), hb, acc[E.A_BIN_FY_PLATE] / n, acc[E.A_BIN_FY_SIDES] / n,
-               float(self.n_recycled), float(self.n_removed), acc[E.A_MAXOVL], omax, o999, ox, oy]
+               float(self.n_recycled), float(self.n_removed), acc[E.A_MAXOVL], omax, o999, ox, oy,
+               float(self.n_waiting)]
         self.pending_series = np.array(rec, dtype=np.float64)
         acc[:] = 0.0
 
@@ -219,7 +234,7 @@ class BinDEMModel(SystemStepper):
         st.update(model_phase=np.int64(self.phase), model_open_step=np.int64(self.open_step),
                   model_settled=np.int64(self.settled), model_above=self.above.copy(),
                   model_area=np.array([self.area_down, self.area_up]), model_y_insert=np.float64(self.y_insert),
-                  model_counts=np.array([self.n_recycled, self.n_removed], dtype=np.int64))
+                  model_counts=np.array([self.n_recycled, self.n_removed, self.n_waiting], dtype=np.int64))
         return st
 
     def load_state(self, st):
@@ -230,7 +245,9 @@ class BinDEMModel(SystemStepper):
         self.above = np.asarray(st["model_above"], dtype=np.bool_).copy()
         self.area_down, self.area_up = (float(v) for v in st["model_area"])
         self.y_insert = float(st["model_y_insert"])
-        self.n_recycled, self.n_removed = (int(v) for v in st["model_counts"])
+        counts = [int(v) for v in st["model_counts"]]
+        self.n_recycled, self.n_removed = counts[:2]
+        self.n_waiting = counts[2] if len(counts) > 2 else 0
         self.pending_series = None
         self.sample_due = False
         self._problem = None

@@ -59,6 +59,8 @@ class BinDEMRun(Frozen):
     recycle: bool = Field(True, description="put leaving disks back on top of the bed (false: the bin empties)")
     v_insert: float = Field(0.01, ge=0.0, description="downward speed of a recycled disk [m/s]")
     insert_gap: float = Field(0.005, ge=0.0, description="recycled disks start this far above the settled bed's top [m]")
+    insert_band: float = Field(0.02, ge=0.0, description="height of the band above that where recycled disks are put, "
+                               "at random free spots (0: a line, which takes only ~6 disks per ms on 8 cm) [m]")
     t_discharge: float = Field(2.0, gt=0.0, description="simulated time after the orifice opens [s]")
     settle_ke: float = Field(1e-6, gt=0.0, lt=1.0, description="open once KE < settle_ke * sum m g (y - y_p) [-]")
     settle_min: float = Field(0.2, ge=0.0, description="earliest opening [s] (the lattice has to fall first)")

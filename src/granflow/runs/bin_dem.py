@@ -28,6 +28,7 @@ def make_model(case) -> BinDEMModel:
                            field_from=r.field_from, field_interval=r.field_interval, field_dx=r.field_dx,
                            field_dy=r.field_dy, slab_over_d=r.slab_over_d,
                            bulk_window=(r.bulk_y_lo, r.bulk_y_hi, r.bulk_width), v_insert=r.v_insert, insert_gap=r.insert_gap,
+                           insert_band=r.insert_band,
                            threads=case.numerics.threads)
     except ValueError as exc:
         raise InputError(f"bin_dem: {exc}") from None
@@ -102,12 +103,19 @@ def to_dataset(model: BinDEMModel, case, rows: np.ndarray, fields: dict, wall_ti
         w_slab_pl = w_count_pl = np.nan
     rho_b = eps_b * p.rho_s
     held = bool(np.all(ser["n_total"] + ser["n_removed"] == model.n0))
+    # the fill height over the discharge (recycling holds it): at the opening, over the last
+    # tenth of the discharge, and the most disks left waiting below the recycle line
+    bed = ser["bed_height"][dis]
+    bed_open = float(bed[0]) if bed.size else np.nan
+    bed_end = float(np.mean(bed[-max(1, bed.size // 10):])) if bed.size else np.nan
+    waiting = ser["n_waiting"][dis]
     ov = ser["overlap_max_now"]
     kmax = int(np.nanargmax(ov)) if np.isfinite(ov).any() else 0
     units = {"time": "s", "phase": "1", "n_bin": "1", "n_total": "1", "area_down": "m^2", "area_up": "m^2",
              "W_slab": "kg/(s m)", "eps_bulk": "1", "kinetic_energy": "J/m", "potential_scale": "J/m",
              "bed_height": "m", "plate_force_y": "N", "side_force_y": "N", "n_recycled": "1", "n_removed": "1",
-             "max_overlap": "1", "overlap_max_now": "1", "overlap_p999_now": "1", "overlap_x": "m", "overlap_y": "m"}
+             "max_overlap": "1", "overlap_max_now": "1", "overlap_p999_now": "1", "overlap_x": "m", "overlap_y": "m",
+             "n_waiting": "1"}
     data = {k: ("time", v, {"units": units[k]}) for k, v in ser.items() if k != "time"}
     data["mass_orifice"] = ("time", m_out, {"units": "kg/m", "long_name": "rho_s x disk area through the orifice (net)"})
     data["W"] = ("t_w", w, {"units": "kg/(s m)", "long_name": f"discharge rate per unit depth from the crossing count, "
@@ -140,6 +148,8 @@ def to_dataset(model: BinDEMModel, case, rows: np.ndarray, fields: dict, wall_ti
         "overlap_p999_mean": float(np.nanmean(ser["overlap_p999_now"][dis])) if dis.any() else np.nan,
         "overlap_max_at": f"x = {ser['overlap_x'][kmax]:.4g} m, y = {ser['overlap_y'][kmax]:.4g} m above the plate, "
                           f"t = {t[kmax]:.4g} s" if rows.size else "",
+        "bed_height_open": bed_open, "bed_height_end": bed_end,
+        "n_waiting_max": float(np.max(waiting)) if waiting.size else 0.0,
         "wall_time": wall_time, "sim_time": model.time, "steps": model.iteration,
         "fields_from": r.field_from, "theta_definition": "Theta = (<u'u'> + <v'v'>)/2 about the cell's time-mean velocity",
     }
@@ -193,6 +203,11 @@ def _cost_line(model: BinDEMModel):
             f"discharge: at most {n_steps} steps, {n_steps * model.n0:.3g} particle-steps")
 
 
+#: the share of the disks that may wait below the bin for room in the insertion band before the
+#: run warns that recycling did not hold the fill (a few wait a record or two when the rain is dense)
+WAITING_WARN = 0.01
+
+
 def warnings(ds) -> list[str]:
     from granflow.runs.couette_dem import OVERLAP_WARN
 
@@ -207,6 +222,11 @@ def warnings(ds) -> list[str]:
             break
     if not ds.attrs.get("count_held", 1):
         out.append("the disk count was not held (disks lost or created): a bug")
+    waiting = ds.attrs.get("n_waiting_max", 0.0)
+    if ds.attrs.get("recycle", 0) and waiting > WAITING_WARN * ds.attrs.get("n_particles", 0):
+        out.append(f"recycling did not keep up: up to {waiting:.0f} disks waited below the bin for room in the insertion "
+                   f"band, and the bed went from {100 * ds.attrs['bed_height_open']:.3g} to "
+                   f"{100 * ds.attrs['bed_height_end']:.3g} cm: raise run.insert_band or run.v_insert")
     if not ds.attrs.get("plateau_found", 0) and ds.attrs.get("orifice_width", 0.0) > 0:
         out.append("no plateau of W(t) found: run longer (run.t_discharge) or loosen run.plateau_tol")
     return out
