@@ -20,8 +20,8 @@ fall their own diameter (~14 ms for 1 mm): an 8 cm line takes about 6 disks per 
 the 14-20 mm orifices discharge (7-10 per ms), and the first runs lost their fill height that
 way (20 to 16 cm at 16 mm, with thousands of disks falling below the bin). A disk that finds no
 room stays below and is tried again at the next record; their number is recorded
-(``n_waiting``) and the run warns when they pile up or the bed sinks. The count and the fill
-height are held.
+(``n_waiting``), with the bed's height at the opening and at the end, and the run warns when
+they pile up. The count and the fill height are held.
 Without recycling the disk is removed (the plain emptying discharge); the counts say how many.
 """
 from __future__ import annotations
