@@ -90,14 +90,73 @@ def test_standalone_dilatant_layer_is_uniform_at_phi_of_I():
     np.testing.assert_allclose(tau / ev.p, float(mu_of_I(I_expected, fp.mu_static, fp.mu_2, fp.I_0)), rtol=1e-6)
 
 
-def test_a_stalled_newton_route_is_a_failed_run_not_a_traceback():
-    """mu(I)-phi(I) over the disk kinetic theory stalls in the continuation in eps_mean (the
-    measured outcome): the run stops with RunAborted (exit 3 at the CLI), so a study keeps it as
-    a row."""
-    from granflow.errors import RunAborted
-
+def _disk_theory_case(extra=()):
     data = read_toml(CASE)
     data["kinetic"] = {"model": "jenkins_richman", "radial": "henderson"}
-    case = granflow.load_case(data, PHI, base_dir="cases")
+    return granflow.load_case(data, PHI + ["numerics.n_cells=40", *extra], base_dir="cases")
+
+
+def test_newton_passes_the_fold_of_the_disk_theory_case_and_equals_the_march(monkeypatch):
+    """mu(I)-phi(I) over the disk kinetic theory has two steady states below eps_mean 0.713:
+    a nearly uniform one, which the continuation follows until its branch ends in a fold,
+    and the banded one, which goes on to the case's 0.75. Expected: at 0.75 the Newton route,
+    having met the fold, ends where the pseudo-time march from the uniform start ends (an
+    independent route); a state of the continuation's branch, converged to 1e-10, differs from
+    the banded solution at the same eps_mean (followed down from 0.75): two solutions of one
+    discrete problem, so the stall was the end of a branch, not a solver fault."""
+    from granflow.continuum import couette_solve as cs
+
+    accepted = []
+    newton = cs._newton
+
+    def recording(problem, *args, **kw):
+        out = newton(problem, *args, **kw)
+        if out[2]:
+            accepted.append((problem, out[0], out[1]))
+        return out
+
+    monkeypatch.setattr(cs, "_newton", recording)
+    sols = {}
+    for route in ("newton", "march"):
+        pb = c.problem_from_case(_disk_theory_case([f'numerics.route="{route}"']))
+        x, ev, stats = c.solve(pb, route, 1e-10, 4000)
+        assert stats.converged, (route, stats.residual)
+        sols[route] = (ev, stats, x)
+    (a, sa, _), (b, _, _) = sols["newton"], sols["march"]
+    assert sa.folds == 1
+    np.testing.assert_allclose(a.eps, b.eps, rtol=1e-7)
+    np.testing.assert_allclose(a.u, b.u, rtol=0, atol=1e-7 * pb.u_w)
+    assert a.p == pytest.approx(b.p, rel=1e-7)
+
+    # the branch the continuation followed: its states before the fold, tightened to 1e-10
+    # (the intermediate stages stop at 1e-3; next to the fold itself the Jacobian is near
+    # singular and they do not tighten, so the first that does is taken)
+    monkeypatch.setattr(cs, "_newton", newton)
+    uniform = None
+    for prob, x, ev in sorted((r for r in accepted if 0.70 < r[0].eps_mean < pb.eps_mean), key=lambda r: r[0].eps_mean):
+        _, tight, ok, _ = newton(prob, x, 1e-10, 40, c.SolveStats("newton"), ev.eps)
+        if ok:
+            uniform, eps_mean = tight, prob.eps_mean
+            break
+    assert uniform is not None
+    # the banded branch at the same eps_mean: down from the solution at 0.75 in small steps
+    x_b, banded = sols["newton"][2], a
+    for e in [*np.arange(pb.eps_mean - 0.005, eps_mean, -0.005), eps_mean]:
+        x_b, banded, ok, _ = newton(pb.with_(eps_mean=float(e)), x_b, 1e-10, 40, c.SolveStats("newton"), banded.eps)
+        assert ok, e
+    assert uniform.eps.min() > banded.eps.min() + 0.1      # denser at the walls
+    assert uniform.eps.max() < banded.eps.max() - 0.03     # looser in the core
+
+
+def test_a_stalled_newton_route_is_a_failed_run_not_a_traceback(monkeypatch):
+    """A continuation that stalls (here made to, at its first stage) stops the run with
+    RunAborted (exit 3 at the CLI), so a study keeps it as a row."""
+    from granflow.errors import RunAborted
+    from granflow.runs import couette as run_couette
+
+    def stalled(*args, **kw):
+        raise RuntimeError("Couette Newton: continuation in eps_mean stalled at 0.7139")
+
+    monkeypatch.setattr(run_couette, "solve_newton", stalled)
     with pytest.raises(RunAborted, match="continuation"):
-        granflow.run(case)
+        granflow.run(_disk_theory_case())

@@ -48,7 +48,9 @@ class SolveStats:
     """The work of a solve: ``iterations`` (Newton iterations and march steps: one Jacobian
     each), of them ``march_steps``; ``residual_evaluations`` (iterates evaluated: a Jacobian
     counts its perturbed iterates, evaluated in one batched call); ``stages`` (Newton solves
-    of the continuation, ``failed_stages`` of them retried with a shorter step)."""
+    of the continuation, ``failed_stages`` of them retried with a shorter step); ``folds``: 1
+    where the continuation in eps_mean met the end of its branch of steady states and the
+    pseudo-time march from the uniform start at the target took over (``solve_newton``)."""
 
     route: str
     iterations: int = 0
@@ -59,6 +61,7 @@ class SolveStats:
     march_steps: int = 0
     stages: int = 0
     failed_stages: int = 0
+    folds: int = 0
 
 
 class CouetteMarch:
@@ -255,6 +258,31 @@ def _target_regularisation(problem: CouetteProblem):
     return None if problem.regularisation is None else getattr(problem.frictional_params, problem.regularisation)
 
 
+def _start(pb: CouetteProblem, tol: float, polish: bool, stats: SolveStats):
+    """A first solution of ``pb`` with no earlier one to start from: Newton from the uniform
+    state (``initial_guess``) first; where it fails, a pseudo-time relaxation from that state
+    into Newton's basin, to a residual of MARCH_TOL, then a tenth of that, ... up to 400 march
+    steps (docs/numerics.md#couette-solver). Returns ``_newton``'s (x, ev, ok, lu)."""
+    x, ev, ok, lu = _newton(pb, initial_guess(pb), tol, 60, stats, polish=polish)
+    if ok:
+        return x, ev, ok, lu
+    stats.failed_stages += 1
+    march = CouetteMarch(pb)
+    march_tol = MARCH_TOL
+    while True:
+        while march.res > march_tol and march.iteration < 400:
+            march.step()
+        x, ev, ok, lu = _newton(pb, march.x, tol, 60, stats, polish=polish)
+        if ok or march.iteration >= 400:
+            break
+        stats.failed_stages += 1
+        march_tol *= 0.1
+    stats.iterations += march.iteration
+    stats.march_steps += march.iteration
+    stats.residual_evaluations += march.evaluations
+    return x, ev, ok, lu
+
+
 def solve_newton(problem: CouetteProblem, rtol: float = 1e-10, max_iter: int = 2000) -> tuple[np.ndarray, Evaluation, SolveStats]:
     """Newton with continuation: from a dilute mean fraction up to eps_mean and, for S-R-O,
     from a strong regularisation gdot0 = 100 1/s down to the case's own.
@@ -288,27 +316,7 @@ def solve_newton(problem: CouetteProblem, rtol: float = 1e-10, max_iter: int = 2
         return rtol if final(eps_mean, g0) else loose
 
     pb = stage_problem(eps_now, g0_now)
-    # the dilute start: Newton from the uniform state (initial_guess) first; where it fails, a
-    # pseudo-time relaxation from that state gets into Newton's basin, to a residual of
-    # MARCH_TOL, then a tenth of that, ... (docs/numerics.md#couette-solver)
-    x, ev, ok, lu = _newton(pb, initial_guess(pb), stage_tol(eps_now, g0_now), 60, stats,
-                            polish=final(eps_now, g0_now))
-    if not ok:
-        stats.failed_stages += 1
-        march = CouetteMarch(pb)
-        march_tol = MARCH_TOL
-        while True:
-            while march.res > march_tol and march.iteration < 400:
-                march.step()
-            x, ev, ok, lu = _newton(pb, march.x, stage_tol(eps_now, g0_now), 60, stats,
-                                    polish=final(eps_now, g0_now))
-            if ok or march.iteration >= 400:
-                break
-            stats.failed_stages += 1
-            march_tol *= 0.1
-        stats.iterations += march.iteration
-        stats.march_steps += march.iteration
-        stats.residual_evaluations += march.evaluations
+    x, ev, ok, lu = _start(pb, stage_tol(eps_now, g0_now), final(eps_now, g0_now), stats)
     if not ok:
         raise RuntimeError(f"Couette Newton: dilute start did not converge (residual {residual_norm(pb, ev):.2e})")
 
@@ -335,7 +343,21 @@ def solve_newton(problem: CouetteProblem, rtol: float = 1e-10, max_iter: int = 2
             stats.failed_stages += 1
             d_eps *= 0.5
             if d_eps < 1e-4:
-                raise RuntimeError(f"Couette Newton: continuation in eps_mean stalled at {eps_now:.4f}")
+                if stats.folds:
+                    raise RuntimeError(f"Couette Newton: continuation in eps_mean stalled at {eps_now:.4f}")
+                # the end of this branch of steady states (a fold; mu(I)-phi(I) over
+                # Jenkins-Richman has a nearly uniform branch that ends at eps_mean 0.713 beside
+                # the banded one that reaches 0.75): start again at the target problem itself
+                # (the case's own regularisation too), where the march picks the state its
+                # dynamics reach (docs/numerics.md#couette-solver)
+                stats.folds += 1
+                g0_now = target_g0
+                eps_now, pb = target_eps, stage_problem(target_eps, g0_now)
+                x, ev, ok, lu = _start(pb, stage_tol(eps_now, g0_now), final(eps_now, g0_now), stats)
+                if not ok:
+                    raise RuntimeError(f"Couette Newton: continuation in eps_mean stalled at a fold and the "
+                                       f"march at eps_mean {target_eps:.4f} did not converge "
+                                       f"(residual {residual_norm(pb, ev):.2e})")
     if sro:
         factor = G0_FACTOR
         while g0_now > target_g0:

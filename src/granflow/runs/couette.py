@@ -45,7 +45,7 @@ def to_dataset(problem: CouetteProblem, ev: Evaluation, stats: SolveStats) -> xr
              "granular_energy": int(pb.granular_energy), "normal_stress_Pa": ev.p,
              "shear_stress_Pa": float(np.mean(f["tau"])), "mu_f_cap_active_faces": int(np.sum(f["capped"])),
              "mass_error": float(np.dot(pb.vol, ev.eps) / pb.h - pb.eps_mean),
-             "n_cells": pb.n_cells}
+             "continuation_folds": stats.folds, "n_cells": pb.n_cells}
     return xr.Dataset(data, coords=coords, attrs=attrs)
 
 
