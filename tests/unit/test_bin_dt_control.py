@@ -58,3 +58,19 @@ def test_dt_fail_survives_a_checkpoint():
     m3 = BinModel(m.case)
     m3.load_state(state)
     assert m3.dt_fail == np.inf
+
+
+def test_a_run_that_cannot_step_says_why_its_steps_failed():
+    """With two outer passes and velocity tolerance far below round-off, no step converges, so
+    dt halves down to dt_min; the failure then names the last rejection's reason, its
+    tolerances and where in the bin the velocity changed most, not only the step size."""
+    import pytest
+
+    m = BinModel(load_case("cases/bin_ss.toml", TINY + ["numerics.max_outer=2", "numerics.tol_vel=1e-300",
+                                                        "numerics.dt_min=1e-5"]))
+    with pytest.raises(RuntimeError) as info:
+        m.step()
+    text = str(info.value)
+    assert "time step fell below dt_min" in text
+    assert "the last rejected step: outer passes not converged in 2" in text
+    assert "largest v change at x = " in text and "m/s" in text

@@ -167,7 +167,12 @@ class BinModel:
                 theta = theta_new
         dvv = np.abs(v_hist[-1] - v_hist[-2]) if len(v_hist) > 1 else np.zeros(1)
         loc = np.unravel_index(int(np.argmax(dvv)), dvv.shape)
-        self.fail_reason = f"not converged: d_eps={d_eps:.2e} d_vel={d_vel:.2e} v-face {loc} v={[float(x[loc]) for x in v_hist[-4:]]}"
+        j, i = (int(n) for n in loc)
+        gr = self.grid
+        where = "the orifice" if j == gr.j_plate and gr.orifice[i] else f"y = {gr.yf[j]:.4g} m"
+        self.fail_reason = (f"outer passes not converged in {num.max_outer}: d_eps = {d_eps:.2e} (tol {num.tol_eps:g}), "
+                            f"d_vel = {d_vel:.2e} (tol {num.tol_vel:g}); largest v change at x = {gr.xc[i]:.4g} m, "
+                            f"{where}, v of the last passes {', '.join(f'{float(x[loc]):.5g}' for x in v_hist[-4:])} m/s")
         return None
 
     def _mix(self, accel, fields, images, vref, eps_mask):
@@ -205,7 +210,11 @@ class BinModel:
                     res = None
             if res is not None:
                 break
-            dt = self.dt_control.rejected(dt, self.time)
+            try:
+                dt = self.dt_control.rejected(dt, self.time)
+            except RuntimeError as exc:
+                # say why the steps failed, not only that they became too short
+                raise RuntimeError(f"{exc} (the last rejected step: {self.fail_reason})") from None
         eps, theta, u, v, k, pr = res
         gr = self.grid
         # boundary fluxes of this step, with the face eps the last transport used: upwind (new
