@@ -102,3 +102,23 @@ def test_study_cost_line_sums_the_runs_still_to_do():
     assert one == f"; roughly {0.007 * cells * 0.5 / 60:.1f}-{0.035 * cells * 0.5 / 60:.1f} min of work"
     assert two == f"; roughly {2 * 0.007 * cells * 0.5 / 60:.1f}-{2 * 0.035 * cells * 0.5 / 60:.1f} min of work"
     assert _cost_text([], scheduler=None) == ""
+
+
+def test_study_cost_line_wall_is_at_least_the_longest_run(monkeypatch):
+    """On two workers, one run of 10-30 min beside four of 1-2 min takes at least the long
+    run's 10-30 min of wall (runs do not split), not the work over two (7-19 min)."""
+    import os
+    from types import SimpleNamespace
+
+    import granflow.runs
+    from granflow.studies.runs import _cost_text
+
+    times = {"long": (600.0, 1800.0), "short": (60.0, 120.0)}
+    monkeypatch.setattr(granflow.runs, "run_spec",
+                        lambda kind: SimpleNamespace(estimate=lambda case: times[case.name]))
+    monkeypatch.setattr(os, "cpu_count", lambda: 2)
+    cases = [SimpleNamespace(kind="x", name="long")] + [SimpleNamespace(kind="x", name="short")] * 4
+    assert _cost_text(cases, scheduler=None) == \
+        "; roughly 14.0-38.0 min of work (measured speeds of this machine class), 10.0-30.0 min on 2 workers"
+    # many short runs: the work over the workers bounds it
+    assert _cost_text([cases[1]] * 30, scheduler=None).endswith("30.0-60.0 min of work (measured speeds of this machine class), 15.0-30.0 min on 2 workers")

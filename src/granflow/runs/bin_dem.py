@@ -251,9 +251,11 @@ def plan(case, options) -> RunPlan:
                    notes=((f"QUICK PRESET: {case.name}",) if case.run.preset == "quick" else ()), warnings=warnings)
 
 
-#: particle-steps per wall second of the serial kernel in the bin, busy to idle core (measured
-#: on the quick case, docs/validation.md#dem-bin)
-_SPEED = (1.0e7, 2.5e7)
+#: particle-steps per wall second of the serial kernel in the bin, busy to idle core: its disks
+#: sit in enduring contacts (1.4 per disk in the 8 cm bed), each costing a force, so it runs far
+#: below the collisional shear cell; measured 3.4-4.9 M in study runs beside other jobs and 8.2 M
+#: in benchmarks/dem_bin_vs_lammps.py (docs/validation.md#run-times)
+_SPEED = (3.0e6, 1.0e7)
 
 
 def estimate(case) -> tuple[float, float]:

@@ -304,15 +304,25 @@ def plan(case, options) -> RunPlan:
 
 
 #: particle-steps per wall second of the serial kernel on this machine class, from a busy to
-#: an idle core (benchmarks/dem_vs_lammps.py, RESULTS.md)
-_SPEED = (2.0e7, 5.0e7)
+#: an idle core (benchmarks/dem_vs_lammps.py, RESULTS.md): at the paper's stiffness the disks
+#: collide (0.01 contacts per disk at a time), with softer contacts (stiffness number below
+#: SOFT_BELOW, the quick preset's 1e3) they stay in contact longer (0.23 per disk), and every
+#: contact costs a force: measured 8.5 M (the quick cell in make run, beside a DEM bin) and 10.6 M
+#: against 16.7 M for the paper's cell on the same loaded machine (docs/validation.md#run-times)
+_SPEED = (1.5e7, 5.0e7)
+_SPEED_SOFT = (8.0e6, 2.5e7)
+SOFT_BELOW = 1.0e4
 
 
 def estimate(case) -> tuple[float, float]:
-    """(low, high) wall seconds of a shear-cell run: its particle-steps at the measured speeds."""
+    """(low, high) wall seconds of a shear-cell run: its particle-steps at the measured speeds
+    (the development phase, if any, at the soft contacts' speed)."""
     model = _make_model(case)
     n = model.params.n_particles
-    return model.total_steps * n / _SPEED[1], model.max_total_steps * n / _SPEED[0]
+    busy, idle = _SPEED_SOFT if model.params.stiffness_number < SOFT_BELOW else _SPEED
+    dev = model.develop_steps * n
+    return (dev / _SPEED_SOFT[1] + (model.total_steps * n - dev) / idle,
+            dev / _SPEED_SOFT[0] + (model.max_total_steps * n - dev) / busy)
 
 
 register_run(RunSpec("couette_dem", plan, stem="couette_dem", figure=figure, estimate=estimate))

@@ -165,8 +165,9 @@ def plan(case, options) -> RunPlan:
                    description="DEM periodic shear cell", notes=notes, warnings=warnings)
 
 
-#: particle-steps per wall second of the serial kernel, busy to idle core (RESULTS.md)
-_SPEED = (2.0e7, 5.0e7)
+#: particle-steps per wall second of the serial kernel, busy to idle core: 15-27 M measured on
+#: dense cells (eps_s 0.78-0.80) beside other jobs (RESULTS.md, docs/validation.md#run-times)
+_SPEED = (1.2e7, 4.0e7)
 
 
 def estimate(case) -> tuple[float, float]:

@@ -154,23 +154,28 @@ def run_one(case_data: dict, cache_dir: str, record_failure: bool = False):
 
 def _cost_text(cases, scheduler) -> str:
     """``; roughly a-b min of work ...`` for the runs still to do, from each kind's measured
-    speed (``granflow.runs`` estimates), or "" where a kind has none."""
+    speed (``granflow.runs`` estimates), or "" where a kind has none. On n workers the wall
+    time is at least the longest run's (a run does not split across workers) and at least the
+    work over n."""
     import os
 
     from granflow.runs import run_spec
 
     lo = hi = 0.0
+    longest = (0.0, 0.0)
     for case in cases:
         est = run_spec(case.kind).estimate
         if est is None:
             return ""
         a, b = est(case)
         lo, hi = lo + a, hi + b
+        longest = (max(longest[0], a), max(longest[1], b))
     if not cases:
         return ""
     workers = 1 if scheduler else max(1, min(len(cases), os.cpu_count() or 1))
+    wall_lo, wall_hi = max(lo / workers, longest[0]), max(hi / workers, longest[1])
     return (f"; roughly {lo / 60:.1f}-{hi / 60:.1f} min of work (measured speeds of this machine class), "
-            f"{lo / 60 / workers:.1f}-{hi / 60 / workers:.1f} min on {workers} worker{'s' if workers > 1 else ''}"
+            f"{wall_lo / 60:.1f}-{wall_hi / 60:.1f} min on {workers} worker{'s' if workers > 1 else ''}"
             if not scheduler else f"; roughly {lo / 60:.1f}-{hi / 60:.1f} min of work")
 
 
