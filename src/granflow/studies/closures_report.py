@@ -212,8 +212,12 @@ def reading(ranking, couette_out, bins_out, dem_bin):
                 if math.isfinite(r["grid_order"])]
         nconv = [r["label"] for r in ranking if r["label"] in bins_out and not math.isfinite(r["grid_order"])]
         if conv:
-            lines.append(f"- Grid: an asymptotic range was found for {', '.join(conv)}"
-                         + (f"; none for {', '.join(nconv)}." if nconv else "."))
+            low = [r["label"] for r in ranking if math.isfinite(r["grid_order"]) and r["grid_order"] < 1.0]
+            lines.append(f"- Grid: W changes monotonically under refinement, so an observed order and a Richardson "
+                         f"limit exist (order, the preset grid's distance from that limit), for {', '.join(conv)}"
+                         + (f"; not for {', '.join(nconv)}" if nconv else "")
+                         + (f". Below order 1 ({', '.join(low)}) the grids are not yet in the asymptotic range "
+                            "and the limit is an extrapolation, not a converged value." if low else "."))
     failed = [(label, r["failed"]) for label, b in bins_out.items() for r in b["rows"] if r.get("failed")]
     for label, msg in failed[:5]:
         lines.append(f"- {label} could not run a bin case: {msg}")
