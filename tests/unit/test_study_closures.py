@@ -153,3 +153,23 @@ def test_conventions_table_on_exact_beverloo_data(tmp_path):
     assert "1.200 +- 0.000" in line and f"{1.2 * 1500 / 1300:.3f}" in line and "1.50 +- 0.00" in line
     assert "0.00 +-" in line.split("|")[7]   # k = 0
     assert text.count(f"{1.2 * 1500 / (0.9 * 1300) - 1:+.3f}") == 4
+
+
+def test_conventions_reading_names_the_closest_w_and_tests_the_paper_on_convention_free_numbers(tmp_path):
+    """Exact Beverloo rows for S-S (C = 1.3) and S-R-O (C = 1.2), both on rho_B = 1500, and a DEM
+    (C = 1.2 on 2000): S-S's W lies 1.3 x 1500 / (1.2 x 2000) - 1 = -18.75 % from the DEM's and
+    S-R-O's -25 %, so S-S is closer; the exponent 1.5 is no paper's (1.4, 1.9); and the C ratio
+    1.3/1.2 = 1.08 against the paper's 1.08/0.61 = 1.77 is beyond any density convention."""
+    from granflow.studies.beverloo_report import conventions_table
+
+    rows = []
+    for model, c, rho in (("S-S", 1.3, 1500.0), ("S-R-O", 1.2, 1500.0), ("DEM", 1.2, 2000.0)):
+        for d_o in (0.014, 0.016, 0.018, 0.020):
+            rows.append(dict(model=model, role="main", found=True, D_o=d_o, rho_B=rho, d=1e-3,
+                             W=c * rho * math.sqrt(9.81) * d_o**1.5, W_err=0.01))
+    text = conventions_table(rows, tmp_path).read_text()
+    reading = text.split("## Reading")[1]
+    assert "Closest: S-S." in reading
+    assert "S-S differs from the DEM by at most 18.8 %" in reading and "S-R-O differs from the DEM by at most 25.0 %" in reading
+    assert "b = 1.50 +- 0.00, which no density convention changes and which differs from the paper's." in reading
+    assert "ours 1.08, the paper's 1.77. No density convention can close that gap" in reading

@@ -22,6 +22,7 @@ def conventions_table(rows, out_dir):
     main = [r for r in rows if r["role"] == "main" and r["found"]]
     dem = [r for r in main if r["model"] == "DEM"]
     rho_dem = float(np.mean([r["rho_B"] for r in dem])) if dem else math.nan
+    fits = {}
     lines = ["# Beverloo on one convention: the models beside the DEM bin", "",
              "C from W = C rho_B g^0.5 D_o^1.5 on each one's own rho_B and on the DEM bin's mean rho_B; b from "
              "log W against log D_o; C' and k from W = C' rho_B g^0.5 (D_o - k d)^1.5 (own rho_B, d the mean "
@@ -36,6 +37,7 @@ def conventions_table(rows, out_dir):
         c, c_ci, b, b_ci = fit_beverloo(d_o, w, rho)
         c_dem = fit_beverloo(d_o, w, rho_dem)[0] if math.isfinite(rho_dem) else math.nan
         cp, cp_ci, k, k_ci = beverloo_shifted(d_o, w, rho, rr[0].get("d", 1e-3))
+        fits[model] = dict(c=c, c_ci=c_ci, c_dem=c_dem, b=b, b_ci=b_ci)
         lines.append(f"| {model} | {rho:.0f} | {c:.3f} +- {c_ci:.3f} | {c_dem:.3f} | {b:.2f} +- {b_ci:.2f} | "
                      f"{cp:.3f} +- {cp_ci:.3f} | {k:.2f} +- {k_ci:.2f} |")
     if dem:
@@ -47,7 +49,51 @@ def conventions_table(rows, out_dir):
                 ref = by[r["D_o"]]
                 lines.append(f"| {r['model']} | {100 * r['D_o']:.1f} | {r['W']:.2f} | {ref['W']:.2f} +- "
                              f"{ref['W_err']:.2f} | {(r['W'] - ref['W']) / ref['W']:+.3f} |")
+    lines += _conventions_reading(main, dem, fits)
     return write_text(Path(out_dir) / "conventions.md", "\n".join(lines) + "\n")
+
+
+def _conventions_reading(main, dem, fits) -> list[str]:
+    """The reading of ``conventions.md``, from its numbers: which continuum model's W comes
+    closest to the particles' at the same orifice, and whether any density convention makes our
+    C the paper's. The exponent b and the ratio of two models' C on one density basis do not
+    depend on the density convention (the ratio is that of their W), so where they differ from
+    the paper's, W itself differs and no choice of rho_B reconciles the two."""
+    out = ["", "## Reading", ""]
+    by = {r["D_o"]: r for r in dem}
+    rel = {}
+    for r in main:
+        if r["model"] != "DEM" and r["D_o"] in by:
+            rel.setdefault(r["model"], []).append(abs(r["W"] - by[r["D_o"]]["W"]) / by[r["D_o"]]["W"])
+    if rel:
+        order = sorted(rel, key=lambda m: max(rel[m]))
+        out.append("- W itself (kg/(s m) at the same D_o, no density convention involved): "
+                   + "; ".join(f"{m} differs from the DEM by at most {100 * max(rel[m]):.1f} % (mean "
+                               f"{100 * float(np.mean(rel[m])):.1f} %)" for m in order)
+                   + f". Closest: {order[0]}.")
+    paper = [m for m in PAPER if m in fits]
+    for m in paper:
+        f, (pc, pb) = fits[m], PAPER[m]
+        near = min((("its own rho_B", f["c"]), ("the DEM's rho_B", f["c_dem"])),
+                   key=lambda t: abs(t[1] - pc) if math.isfinite(t[1]) else math.inf)
+        out.append(f"- {m}: the paper's C = {pc} and b = {pb}; ours C = {f['c']:.3f} on its own rho_B, "
+                   f"{f['c_dem']:.3f} on the DEM's, nearest the paper's on {near[0]}; b = {f['b']:.2f} +- "
+                   f"{f['b_ci']:.2f}, which no density convention changes"
+                   + (" and which differs from the paper's." if abs(f["b"] - pb) > f["b_ci"] else "."))
+    if len(paper) == 2:
+        a, b = paper
+        ours, theirs = fits[a]["c"] / fits[b]["c"], PAPER[a][0] / PAPER[b][0]
+        # C_a / C_b on one basis for both is the ratio of their W (the same rho_B divides both)
+        same = math.isclose(float(np.mean([r["rho_B"] for r in main if r["model"] == a])),
+                            float(np.mean([r["rho_B"] for r in main if r["model"] == b])), rel_tol=1e-9)
+        if same:
+            out.append(f"- C({a}) / C({b}) on one density basis is the ratio of the two models' W: ours "
+                       f"{ours:.2f}, the paper's {theirs:.2f}. "
+                       + ("No density convention can close that gap: the two codes' W differ, not only "
+                          "their conventions." if abs(ours / theirs - 1.0) > 0.1 else
+                          "The ratios agree within 10 %, so a common density convention could reconcile "
+                          "the two studies' C."))
+    return out
 
 
 def fig1(rows, path, preset):
