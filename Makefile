@@ -21,7 +21,7 @@ run: $(STAMP)
 	$(VENV)/bin/granflow study paper --preset quick -o results
 
 test: $(STAMP)
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q --durations=15
 
 clean:
 	rm -rf $(VENV) results
