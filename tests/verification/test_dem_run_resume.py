@@ -98,7 +98,11 @@ def test_dem_nan_stops_the_run_with_last_good_state(tmp_path):
 
 DEVELOP = ["geometry.h=0.1", "geometry.L=0.1", "geometry.eps_mean=0.65",
            "run.develop_strain=0.3", "run.settle_strain=0.1", "run.average_strain=0.1", "run.n_bins=5",
-           "run.n_blocks=2", "run.samples_per_block=3", "run.series_strain=0.05", "numerics.batch_steps=3000"]
+           "run.n_blocks=2", "run.samples_per_block=3", "run.series_strain=0.05", "numerics.batch_steps=3000",
+           # no settling extension: the case's own limit (500 strain units, in steps of its 100-unit
+           # test window) turned this 0.5-strain check into 3e6 steps when the short settle failed
+           # the steady-state test; the extension has tests of its own
+           "run.settle_strain_max=0.1"]
 
 
 def test_dem_develop_phase_switch_and_resume(tmp_path):
