@@ -50,7 +50,8 @@ class SolveStats:
     counts its perturbed iterates, evaluated in one batched call); ``stages`` (Newton solves
     of the continuation, ``failed_stages`` of them retried with a shorter step); ``folds``: 1
     where the continuation in eps_mean met the end of its branch of steady states and the
-    pseudo-time march from the uniform start at the target took over (``solve_newton``)."""
+    solve started again at the target itself (``_start``: Newton from the uniform state, else
+    the march then Newton; ``solve_newton``)."""
 
     route: str
     iterations: int = 0

@@ -37,9 +37,10 @@ def conventions_table(rows, out_dir):
         c, c_ci, b, b_ci = fit_beverloo(d_o, w, rho)
         c_dem = fit_beverloo(d_o, w, rho_dem)[0] if math.isfinite(rho_dem) else math.nan
         cp, cp_ci, k, k_ci = beverloo_shifted(d_o, w, rho, rr[0].get("d", 1e-3))
-        fits[model] = dict(c=c, c_ci=c_ci, c_dem=c_dem, b=b, b_ci=b_ci)
+        fits[model] = dict(c=c, c_ci=c_ci, c_dem=c_dem, b=b, b_ci=b_ci, rho=rho)
         lines.append(f"| {model} | {rho:.0f} | {c:.3f} +- {c_ci:.3f} | {c_dem:.3f} | {b:.2f} +- {b_ci:.2f} | "
                      f"{cp:.3f} +- {cp_ci:.3f} | {k:.2f} +- {k_ci:.2f} |")
+    rel = {}   # model -> |W - W_DEM| / W_DEM at each orifice the DEM ran
     if dem:
         by = {r["D_o"]: r for r in dem}
         lines += ["", "W against the DEM bin's at the same orifice:", "",
@@ -47,24 +48,21 @@ def conventions_table(rows, out_dir):
         for r in main:
             if r["model"] != "DEM" and r["D_o"] in by:
                 ref = by[r["D_o"]]
+                rel.setdefault(r["model"], []).append(abs(r["W"] - ref["W"]) / ref["W"])
                 lines.append(f"| {r['model']} | {100 * r['D_o']:.1f} | {r['W']:.2f} | {ref['W']:.2f} +- "
                              f"{ref['W_err']:.2f} | {(r['W'] - ref['W']) / ref['W']:+.3f} |")
-    lines += _conventions_reading(main, dem, fits)
+    lines += _conventions_reading(rel, fits)
     return write_text(Path(out_dir) / "conventions.md", "\n".join(lines) + "\n")
 
 
-def _conventions_reading(main, dem, fits) -> list[str]:
+def _conventions_reading(rel, fits) -> list[str]:
     """The reading of ``conventions.md``, from its numbers: which continuum model's W comes
     closest to the particles' at the same orifice, and whether any density convention makes our
     C the paper's. The exponent b and the ratio of two models' C on one density basis do not
     depend on the density convention (the ratio is that of their W), so where they differ from
-    the paper's, W itself differs and no choice of rho_B reconciles the two."""
+    the paper's, W itself differs and no choice of rho_B reconciles the two. ``rel``: each
+    model's |W - W_DEM| / W_DEM by orifice; ``fits``: each model's fitted C, b and rho_B."""
     out = ["", "## Reading", ""]
-    by = {r["D_o"]: r for r in dem}
-    rel = {}
-    for r in main:
-        if r["model"] != "DEM" and r["D_o"] in by:
-            rel.setdefault(r["model"], []).append(abs(r["W"] - by[r["D_o"]]["W"]) / by[r["D_o"]]["W"])
     if rel:
         order = sorted(rel, key=lambda m: max(rel[m]))
         out.append("- W itself (kg/(s m) at the same D_o, no density convention involved): "
@@ -84,9 +82,7 @@ def _conventions_reading(main, dem, fits) -> list[str]:
         a, b = paper
         ours, theirs = fits[a]["c"] / fits[b]["c"], PAPER[a][0] / PAPER[b][0]
         # C_a / C_b on one basis for both is the ratio of their W (the same rho_B divides both)
-        same = math.isclose(float(np.mean([r["rho_B"] for r in main if r["model"] == a])),
-                            float(np.mean([r["rho_B"] for r in main if r["model"] == b])), rel_tol=1e-9)
-        if same:
+        if math.isclose(fits[a]["rho"], fits[b]["rho"], rel_tol=1e-9):
             out.append(f"- C({a}) / C({b}) on one density basis is the ratio of the two models' W: ours "
                        f"{ours:.2f}, the paper's {theirs:.2f}. "
                        + ("No density convention can close that gap: the two codes' W differ, not only "
