@@ -1,8 +1,8 @@
 """Is granflow's DEM statistically the same as LAMMPS's over a long run? (issue 19)
 
-    python benchmarks/dem_equivalence.py [--strain 100] [--seeds 1] [--inertia sphere,disk]
-                                         [--develop-strain 150] [--settle-strain 10] [--quick]
-                                         [--no-append]
+    python benchmarks/dem_equivalence.py [--strain 100] [--seeds 1] [--codes granflow,LAMMPS]
+                                         [--inertia sphere,disk] [--develop-strain 150]
+                                         [--settle-strain 10] [--quick] [--no-append] [--reanalyse]
 
 Smoke run (a minute): ``--strain 0.2 --samples 20 --blocks 4 --develop-strain 1
 --settle-strain 0.1 --no-append --inertia disk`` (the two codes then still share one trajectory,
@@ -17,6 +17,11 @@ with a velocity noise of 1e-6 u_w per component (seed k > 0), granflow and LAMMP
 (strain = 2 u_w t / h) side by side, one core each. Both start with a zero contact history
 (the data file carries none) and a setup force call without history update.
 
+Each run is kept in benchmarks/_work/equiv_run_<code>_<inertia>_...npz with the settings
+it was made with; a later call reuses it (a longer run serves a shorter request: its first
+part is the same trajectory), so seeds can be run a few at a time and one code at a time
+(``--codes``). granflow's runs checkpoint after every block of snapshots and resume.
+
 Both are measured the same way, by the same code, from snapshots at the same steps (full-step
 velocities; LAMMPS's from ``dump custom``): translational and rotational kinetic energy
 (0.5 m v^2 and 0.5 I omega^2 with the run's own I = 2/5 or 1/2 m r^2, in m u_w^2), the area
@@ -25,9 +30,13 @@ time-averaged mean), and the wall shear and normal stresses (force on each wall 
 length averaged over every step; LAMMPS's from the walls' ``contacts`` output through
 ``fix ave/time``). Errors are block standard errors (``--blocks`` blocks, pooled over seeds).
 
-Verdict: a quantity is "equal within errors" when |difference| < 3 combined standard errors;
-the profiles by their number of bins outside 3 errors. Appends one row per inertia to
-benchmarks/results.jsonl (RESULTS.md).
+Verdict. With enough seeds (at least 4 runs per code, where an exact permutation test can
+reach p <= 0.05): the seeds test (``seeds_test``), which takes the runs themselves as the
+samples, so the slow flow states that a run's block errors miss enter through the spread
+between seeds; equal when p > 0.05. With fewer: the block-error rule, a quantity "equal within
+errors" when |difference| < 3 combined standard errors and a profile by its number of bins
+outside 3 errors, unless each code's halves differ from each other as much. Appends one row
+per inertia to benchmarks/results.jsonl (RESULTS.md).
 """
 from __future__ import annotations
 
@@ -111,25 +120,6 @@ class Measure:
         self.series["sigma_top"].append(-fyhi / p.L)
         self.series["sigma_bottom"].append(fylo / p.L)
         self.prof.sample(y, vx, vy, r)
-
-
-def run_granflow(state, p, steps, every, meas: Measure):
-    fresh(p, state["x"], state["y"], state["vx"], state["vy"], state["omega"]).run(1)  # compile
-    s = fresh(p, state["x"], state["y"], state["vx"], state["vy"], state["omega"])
-    done = 0
-    t0 = time.perf_counter()
-    while done < steps:
-        n = min(every - done % every, steps - done)
-        s.run(n)
-        done += n
-        if done % every == 0:
-            k = max(s.acc[E.A_STEPS], 1.0)
-            # the accumulator has forces on the walls; minus is on the particles
-            wall = (-s.acc[E.A_FX_LO] / k, -s.acc[E.A_FY_LO] / k,
-                    -s.acc[E.A_FX_HI] / k, -s.acc[E.A_FY_HI] / k)
-            s.acc[:] = 0.0
-            meas.snapshot(s.P[E.IY], s.P[E.IVX], s.P[E.IVY], s.P[E.IOM], s.P[E.IR], s.P[E.IM], wall)
-    return time.perf_counter() - t0
 
 
 def start_lammps(state, p, steps, every, d: Path):
@@ -260,11 +250,216 @@ def git_commit():
         return "unknown"
 
 
+# --------------------------------------------------------------------------- runs on disk
+#: what a stored run must share with the one asked for (besides its length) to stand in for it
+RUN_KEYS = ("code", "inertia", "k_n_over_m", "dt", "every", "per_block", "develop_strain", "settle_strain",
+            "seed", "noise_over_u_w")
+NOISE = 1e-6   # seed k > 0: the developed state plus this velocity noise [u_w] per component
+
+
+def run_file(meta: dict) -> Path:
+    """Where one code's run of one seed is kept (the longest made so far with these settings:
+    the name carries the development and the snapshot spacing, so a smoke run never takes the
+    place of a real one)."""
+    quick = "" if meta["k_n_over_m"] == ShearCellParams().k_n_over_m else f"_k{meta['k_n_over_m']:.3g}"
+    return WORK / (f"equiv_run_{meta['code'].lower()}_{meta['inertia']}{quick}_dev{meta['develop_strain']:g}"
+                   f"+{meta['settle_strain']:g}_every{meta['every']}_seed{meta['seed']}.npz")
+
+
+def save_run(path: Path, meta: dict, series: dict, blocks, wall: float):
+    """One run: its series, profile blocks, wall time and the settings it was made with."""
+    from granflow.io.atomic import atomic_path
+
+    WORK.mkdir(parents=True, exist_ok=True)
+    with atomic_path(path) as tmp:
+        with open(tmp, "wb") as fh:
+            np.savez(fh, meta=np.array(repr(sorted(meta.items()))), wall=np.float64(wall),
+                     blocks=np.asarray(blocks), **{f"series_{k}": np.asarray(series[k]) for k in SCALARS})
+
+
+def load_run(path: Path, meta: dict):
+    """(series, profile blocks, wall) of the stored run at ``path`` cut to ``meta['samples']``
+    snapshots, or None if there is none or it is shorter. A run of S strain units from the
+    developed state is the first S units of any longer run with the same settings (the same
+    trajectory, snapshots at the same steps), so a longer run serves a shorter request. A
+    stored run made with other settings stops the script (a cache never serves another case)."""
+    if not path.exists():
+        return None
+    import ast
+
+    with np.load(path) as f:
+        stored = dict(ast.literal_eval(str(f["meta"])))
+        series = {k: f[f"series_{k}"] for k in SCALARS}
+        blocks = f["blocks"]
+        wall = float(f["wall"])
+    differ = [k for k in RUN_KEYS if stored.get(k) != meta[k]]
+    if differ:
+        sys.exit(f"{path.name}: made with {', '.join(f'{k} = {stored.get(k)!r}' for k in differ)}, asked for "
+                 f"{', '.join(f'{k} = {meta[k]!r}' for k in differ)}: move it away to make the new run")
+    n = meta["samples"]
+    if stored["samples"] < n:
+        return None
+    nb = n // meta["per_block"]
+    return {k: v[:n] for k, v in series.items()}, blocks[:nb], wall * n / stored["samples"]
+
+
+def legacy_runs(inertia: str, quick: bool, meta_of):
+    """Seed 0 of both codes from the combined file of the first version of this script
+    (``equiv_series_<inertia>.npz``: 400 snapshots, 20 blocks, 150 + 10 strain units of
+    development, one seed) into per-run files, once; ``meta_of(code, seed, samples)`` gives the
+    settings that version used (its rows in RESULTS.md say which)."""
+    old = WORK / f"equiv_series_{inertia}{'_quick' if quick else ''}.npz"
+    if not old.exists():
+        return
+    with np.load(old) as f:
+        for code, tag in (("granflow", "granflow"), ("LAMMPS", "lammps")):
+            if f"{tag}_ke_trans_0" not in f.files:
+                continue
+            series = {k: f[f"{tag}_{k}_0"] for k in SCALARS}
+            meta = meta_of(code, 0, len(series["ke_trans"]))
+            if meta is None or run_file(meta).exists():   # other settings than asked for, or done
+                continue
+            save_run(run_file(meta), meta, series, f[f"{tag}_profile_blocks_0"], float("nan"))
+
+
+# --------------------------------------------------------------------------- the seeds test
+def run_means(series: dict, blocks, acc: ProfileAccumulator, per_block_groups=(1, 4)):
+    """{quantity: (time mean, block standard error)} of one run: the scalars and the area
+    fraction, u and Theta profiles; the error is the larger of the block errors with the run's
+    blocks and with blocks 4 times longer (as ``summary``)."""
+    out = {}
+    nb = len(blocks)
+    for k in SCALARS:
+        v = np.asarray(series[k])
+        errs = [block_standard_error(_block_means(v, nb // g)) for g in per_block_groups if nb // g >= 2]
+        out[k] = (float(v.mean()), float(max(errs)))
+    B = np.asarray(blocks)
+    full = acc._profiles(B.sum(axis=0))
+    errs = []
+    for g in per_block_groups:
+        if nb // g < 2:
+            continue
+        merged = B[: (nb // g) * g].reshape(nb // g, g, *B.shape[1:]).sum(axis=1)
+        errs.append(block_standard_error(np.array([acc._profiles(b) for b in merged])))
+    se = np.max(np.array(errs), axis=0)
+    for c, k in ((0, "nu"), (1, "u"), (3, "theta")):
+        out[f"prof_{k}"] = (full[c], se[c])
+    return out
+
+
+#: the quantities of the seeds test: the six scalars and three profiles
+TEST_QUANTITIES = SCALARS + ("prof_nu", "prof_u", "prof_theta")
+
+
+def seeds_test(runs_a: list, runs_b: list, quantities=TEST_QUANTITIES):
+    """Exact permutation test of "the two codes' runs are draws of one distribution".
+
+    ``runs_a``, ``runs_b``: ``run_means`` of each run of code A and B (one per seed). For each
+    quantity (a scalar or a profile) z = (mean_A - mean_B) / sqrt(s^2 (1/n_A + 1/n_B)) bin by
+    bin, with s^2 the mean over all runs of the squared block error of one run's mean; D_q =
+    the mean of z^2 over the bins. The statistic is sum_q D_q. Under "no code difference" the
+    runs are exchangeable between the codes (every run starts from the same developed state
+    and differs only by its seed), so every split of the n_A + n_B runs into groups of n_A and
+    n_B is equally likely: p = the share of splits with a statistic at least the observed one
+    (``scipy.stats.permutation_test``, all splits enumerated). The slow flow states that make
+    block errors too small (a run's halves share one) enter through the between-run spread
+    itself, which is what the permutation measures. Returns (p, {q: (D_q, p_q)}, the smallest
+    p the test can give); with a single run of either code there is no test (p nan)."""
+    from math import comb
+
+    from scipy.stats import permutation_test
+
+    runs = list(runs_a) + list(runs_b)
+    n_a, n_b = len(runs_a), len(runs_b)
+    means = {q: np.array([np.atleast_1d(r[q][0]) for r in runs], float) for q in quantities}
+    s2 = {q: np.mean(np.array([np.atleast_1d(r[q][1]) for r in runs], float) ** 2, axis=0) for q in quantities}
+    scale = 1.0 / n_a + 1.0 / n_b
+
+    def d_q(q, ia, ib):
+        with np.errstate(invalid="ignore", divide="ignore"):
+            z2 = (means[q][ia].mean(axis=0) - means[q][ib].mean(axis=0)) ** 2 / (s2[q] * scale)
+        z2 = z2[np.isfinite(z2)]
+        return float(z2.mean()) if z2.size else 0.0
+
+    def test(stat):
+        res = permutation_test((np.arange(n_a), np.arange(n_a, n_a + n_b)), stat, permutation_type="independent",
+                               vectorized=False, n_resamples=np.inf, alternative="greater")
+        return float(res.statistic), float(res.pvalue)
+
+    if min(n_a, n_b) < 2:
+        # one run of a code shows nothing of its spread (and scipy needs two per sample)
+        nan = float("nan")
+        return nan, {q: (d_q(q, np.arange(n_a), np.arange(n_a, n_a + n_b)), nan) for q in quantities}, 1.0
+    per = {q: test(lambda ia, ib, q=q: d_q(q, ia, ib)) for q in quantities}
+    _, p = test(lambda ia, ib: sum(d_q(q, ia, ib) for q in quantities))
+    # equal group sizes: a split and its mirror give the same statistic
+    p_min = (2.0 if n_a == n_b else 1.0) / comb(n_a + n_b, n_a)
+    return p, per, p_min
+
+
+def between_seeds(runs: list, q: str) -> list:
+    """Mean z^2 over the bins of ``q`` between every pair of one code's runs (their own block
+    errors): how far one code differs from itself from one seed to the next."""
+    out = []
+    for i in range(len(runs)):
+        for j in range(i + 1, len(runs)):
+            (a, sa), (b, sb) = runs[i][q], runs[j][q]
+            with np.errstate(invalid="ignore", divide="ignore"):
+                z2 = (np.atleast_1d(a) - np.atleast_1d(b)) ** 2 / (np.atleast_1d(sa) ** 2 + np.atleast_1d(sb) ** 2)
+            z2 = z2[np.isfinite(z2)]
+            out.append(float(z2.mean()) if z2.size else float("nan"))
+    return out
+
+
+def run_granflow(state, p, steps, every, meas: Measure, ckpt: Path):
+    """granflow's run from ``state``: ``steps`` steps, a snapshot into ``meas`` every ``every``
+    (the walls' mean force over the steps since the last one); wall seconds of the run. Saves
+    the system and the measurement after every block of snapshots to ``ckpt`` and resumes from
+    it (a stopped session loses at most one block)."""
+    from granflow.io.atomic import atomic_path
+
+    s = fresh(p, state["x"], state["y"], state["vx"], state["vy"], state["omega"])
+    done = 0
+    wall0 = 0.0
+    if ckpt.exists():
+        with np.load(ckpt) as f:
+            s = DEMSystem.from_state_dict({k[4:]: f[k] for k in f.files if k.startswith("sys_")})
+            meas.prof.load_state_dict({k[5:]: f[k] for k in f.files if k.startswith("prof_")})
+            meas.series = {k: list(f[f"series_{k}"]) for k in SCALARS}
+            done, wall0 = int(f["done"]), float(f["wall"])
+        print(f"  resumed granflow at step {done} of {steps}", file=sys.stderr, flush=True)
+    else:
+        fresh(p, state["x"], state["y"], state["vx"], state["vy"], state["omega"]).run(1)  # compile
+    t0 = time.perf_counter()
+    block = every * meas.prof.samples_per_block
+    while done < steps:
+        n = min(every - done % every, steps - done)
+        s.run(n)
+        done += n
+        if done % every == 0:
+            k = max(s.acc[E.A_STEPS], 1.0)
+            wall = (-s.acc[E.A_FX_LO] / k, -s.acc[E.A_FY_LO] / k,
+                    -s.acc[E.A_FX_HI] / k, -s.acc[E.A_FY_HI] / k)
+            s.acc[:] = 0.0
+            meas.snapshot(s.P[E.IY], s.P[E.IVX], s.P[E.IVY], s.P[E.IOM], s.P[E.IR], s.P[E.IM], wall)
+        if done % block == 0 and done < steps:
+            with atomic_path(ckpt) as tmp:
+                with open(tmp, "wb") as fh:
+                    np.savez(fh, done=np.int64(done), wall=np.float64(wall0 + time.perf_counter() - t0),
+                             **{f"sys_{k}": v for k, v in s.state_dict().items()},
+                             **{f"prof_{k}": v for k, v in meas.prof.state_dict().items()},
+                             **{f"series_{k}": np.asarray(meas.series[k]) for k in SCALARS})
+    return wall0 + time.perf_counter() - t0
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--strain", type=float, default=100.0, help="strain units each code runs")
     ap.add_argument("--seeds", type=int, default=1,
                     help="runs per code: seed 0 the developed state, k > 0 it plus 1e-6 u_w noise")
+    ap.add_argument("--codes", default="granflow,LAMMPS",
+                    help="which codes to run where a seed's run is missing (the comparison uses "
+                         "every stored run of both)")
     ap.add_argument("--inertia", default="sphere,disk", help="comma list of sphere, disk")
     ap.add_argument("--develop-strain", type=float, default=150.0,
                     help="strain units of development at the quick stiffness")
@@ -273,17 +468,23 @@ def main(argv=None):
     ap.add_argument("--quick", action="store_true",
                     help="run the comparison at the quick stiffness k/m = 1e3 (u_w/d)^2 (9x fewer "
                          "steps per strain unit) instead of the paper's")
-    ap.add_argument("--samples", type=int, default=400, help="snapshots per run")
-    ap.add_argument("--blocks", type=int, default=20, help="blocks per run for the errors")
+    ap.add_argument("--samples", type=int, default=None,
+                    help="snapshots per run (default 4 per strain unit: 400 for 100)")
+    ap.add_argument("--blocks", type=int, default=None,
+                    help="blocks per run for the errors (default one per 5 strain units: 20 for 100)")
     ap.add_argument("--no-append", action="store_true", help="print only, record nothing")
     ap.add_argument("--reanalyse", action="store_true",
-                    help="no runs: redo the comparison from the series and profile blocks a "
-                         "previous run saved (benchmarks/_work/equiv_series_*.npz)")
+                    help="no runs: redo the comparison from the stored runs (benchmarks/_work/equiv_run_*.npz)")
     args = ap.parse_args(argv)
-    if shutil.which("lmp") is None:
-        sys.exit("LAMMPS not found: apt-get install -y lammps (binary lmp)")
-    if args.samples % args.blocks:
-        sys.exit("--samples must be a multiple of --blocks")
+    samples = args.samples if args.samples is not None else max(1, int(round(4 * args.strain)))
+    blocks = args.blocks if args.blocks is not None else max(2, int(round(args.strain / 5)))
+    codes = {c.strip().lower() for c in args.codes.split(",") if c.strip()}
+    if not codes <= {"granflow", "lammps"}:
+        sys.exit(f"--codes {args.codes!r}: allowed granflow, LAMMPS")
+    if "lammps" in codes and not args.reanalyse and shutil.which("lmp") is None:
+        sys.exit("LAMMPS not found: apt-get install -y lammps (binary lmp), or --codes granflow")
+    if samples % blocks:
+        sys.exit(f"--samples {samples} must be a multiple of --blocks {blocks}")
     command = "python benchmarks/dem_equivalence.py " + " ".join(argv if argv is not None else sys.argv[1:])
     commit = git_commit()
     all_ok = True
@@ -294,75 +495,121 @@ def main(argv=None):
         stiff_txt = (f"quick stiffness k/m = {p.k_n_over_m:.3g} 1/s^2" if args.quick else
                      f"paper stiffness k/m = {p.k_n_over_m:.3g} 1/s^2")
         steps_strain = 1.0 / p.strain_rate / p.dt
-        every = max(1, int(round(args.strain * steps_strain / args.samples)))
-        steps = every * args.samples
-        per_block = args.samples // args.blocks
-        saved = WORK / f"equiv_series_{inertia}{'_quick' if args.quick else ''}.npz"
-        if args.reanalyse:
-            with np.load(saved) as f:
-                runs = {c: ([{k: f[f"{tag}_{k}_{i}"] for k in SCALARS} for i in range(args.seeds)],
-                            [f[f"{tag}_profile_blocks_{i}"] for i in range(args.seeds)])
-                        for c, tag in (("granflow", "granflow"), ("LAMMPS", "lammps"))}
-            steps = int(len(runs["granflow"][0][0]["ke_trans"])) * every
-            tg = tl = float("nan")
-        else:
-            runs = None
-            tg = tl = 0.0
-        base = None if args.reanalyse else developed(p, args.develop_strain, args.settle_strain)
-        gm, lm = [], []
-        for seed in range(0 if args.reanalyse else args.seeds):
-            st = dict(base)
-            if seed > 0:
-                rng = np.random.default_rng(seed)
-                st["vx"] = st["vx"] + 1e-6 * p.u_w * rng.standard_normal(st["vx"].size)
-                st["vy"] = st["vy"] + 1e-6 * p.u_w * rng.standard_normal(st["vy"].size)
-            d = WORK / f"equiv_lammps_{inertia}_{seed}{'_quick' if args.quick else ''}"
-            proc, t0 = start_lammps(st, p, steps, every, d)
-            g = Measure(p, per_block)
-            tg += run_granflow(st, p, steps, every, g)
-            if proc.wait() != 0:
-                sys.exit(f"LAMMPS failed (see {d / 'log.lammps'})")
-            tl += time.perf_counter() - t0
-            m = Measure(p, per_block)
-            read_lammps(d, p, every, m)
-            gm.append(g)
-            lm.append(m)
-            print(f"[{inertia}] seed {seed}: {steps} steps ({steps / steps_strain:.1f} strain units) each; "
-                  f"granflow KE_t {np.mean(g.series['ke_trans']):.4g}, LAMMPS {np.mean(m.series['ke_trans']):.4g}",
-                  file=sys.stderr, flush=True)
-        if runs is None:
-            # the raw series of every run, for a closer look afterwards (and --reanalyse)
-            np.savez(saved,
-                     **{f"granflow_{k}_{i}": np.asarray(m.series[k]) for i, m in enumerate(gm) for k in SCALARS},
-                     **{f"lammps_{k}_{i}": np.asarray(m.series[k]) for i, m in enumerate(lm) for k in SCALARS},
-                     **{f"granflow_profile_blocks_{i}": np.array(m.prof.blocks) for i, m in enumerate(gm)},
-                     **{f"lammps_profile_blocks_{i}": np.array(m.prof.blocks) for i, m in enumerate(lm)})
-            runs = {"granflow": ([m.series for m in gm], [m.prof.blocks for m in gm]),
-                    "LAMMPS": ([m.series for m in lm], [m.prof.blocks for m in lm])}
+        every = max(1, int(round(args.strain * steps_strain / samples)))
+        steps = every * samples
+        per_block = samples // blocks
+
+        def meta_of(code, seed, n_samples, every=every, per_block=per_block, p=p, inertia=inertia):
+            return {"code": code, "inertia": inertia, "k_n_over_m": float(p.k_n_over_m), "dt": float(p.dt),
+                    "every": int(every), "per_block": int(per_block), "develop_strain": float(args.develop_strain),
+                    "settle_strain": float(args.settle_strain), "seed": int(seed),
+                    "noise_over_u_w": 0.0 if seed == 0 else NOISE, "samples": int(n_samples)}
+
+        # the first version kept seed 0 of both codes in one file, made at 400 snapshots over
+        # 100 strain units in 20 blocks after 150 + 10 units of development
+        old_every = max(1, int(round(100.0 * steps_strain / 400)))
+        legacy_runs(inertia, args.quick,
+                    lambda code, seed, n: (meta_of(code, seed, n) if (old_every, 20) == (every, per_block)
+                                           and (args.develop_strain, args.settle_strain) == (150.0, 10.0) else None))
+        base = None
+        runs = {"granflow": [], "LAMMPS": []}
+        walls = {"granflow": [], "LAMMPS": []}
+        for seed in range(args.seeds):
+            found = {c: load_run(run_file(meta_of(c, seed, samples)), meta_of(c, seed, samples)) for c in runs}
+            todo = [c for c in runs if found[c] is None and c.lower() in codes and not args.reanalyse]
+            if todo:
+                if base is None:
+                    base = developed(p, args.develop_strain, args.settle_strain)
+                st = dict(base)
+                if seed > 0:
+                    rng = np.random.default_rng(seed)
+                    st["vx"] = st["vx"] + NOISE * p.u_w * rng.standard_normal(st["vx"].size)
+                    st["vy"] = st["vy"] + NOISE * p.u_w * rng.standard_normal(st["vy"].size)
+                proc = None
+                if "LAMMPS" in todo:
+                    d = WORK / f"equiv_lammps_{inertia}_{seed}{'_quick' if args.quick else ''}"
+                    proc, t0 = start_lammps(st, p, steps, every, d)
+                if "granflow" in todo:
+                    g = Measure(p, per_block)
+                    meta = meta_of("granflow", seed, samples)
+                    ckpt = run_file(meta).with_suffix(".ckpt.npz")
+                    tg = run_granflow(st, p, steps, every, g, ckpt)
+                    save_run(run_file(meta), meta, g.series, g.prof.blocks, tg)
+                    ckpt.unlink(missing_ok=True)
+                if proc is not None:
+                    if proc.wait() != 0:
+                        sys.exit(f"LAMMPS failed (see {d / 'log.lammps'})")
+                    tl = time.perf_counter() - t0
+                    m = Measure(p, per_block)
+                    read_lammps(d, p, every, m)
+                    meta = meta_of("LAMMPS", seed, samples)
+                    save_run(run_file(meta), meta, m.series, m.prof.blocks, tl)
+                found = {c: load_run(run_file(meta_of(c, seed, samples)), meta_of(c, seed, samples))
+                         for c in runs}
+            for c in runs:
+                if found[c] is not None:
+                    runs[c].append((seed, found[c]))
+                    walls[c].append(found[c][2])
+            print(f"[{inertia}] seed {seed}: " + ", ".join(
+                f"{c} {'KE_t %.4g' % np.mean(found[c][0]['ke_trans']) if found[c] else 'no run'}" for c in runs),
+                file=sys.stderr, flush=True)
+        if not runs["granflow"] or not runs["LAMMPS"]:
+            print(f"[{inertia}] no comparison: runs of seeds {[s for s, _ in runs['granflow']]} (granflow), "
+                  f"{[s for s, _ in runs['LAMMPS']]} (LAMMPS)")
+            continue
         acc, h = Measure(p, per_block).prof, p.h
-        gs = summary(*runs["granflow"], acc, h, args.blocks)
-        ls = summary(*runs["LAMMPS"], acc, h, args.blocks)
-        controls = {c: halves(*r, acc, h, args.blocks) for c, r in runs.items()}
-        ok, lines = compare(gs, ls, p, controls)
+        lines = []
+        seeds_g = [s for s, _ in runs["granflow"]]
+        seeds_l = [s for s, _ in runs["LAMMPS"]]
+        # the block-error comparison of the pooled runs, with each code's halves as the control
+        gs = summary([r[0] for _, r in runs["granflow"]], [r[1] for _, r in runs["granflow"]], acc, h, blocks)
+        ls = summary([r[0] for _, r in runs["LAMMPS"]], [r[1] for _, r in runs["LAMMPS"]], acc, h, blocks)
+        controls = {c: halves([r[0] for _, r in rr], [r[1] for _, r in rr], acc, h, blocks) for c, rr in runs.items()}
+        ok_blocks, block_lines = compare(gs, ls, p, controls)
+        lines += block_lines
+        # the seeds test: runs as the samples (needs several seeds of both codes)
+        means = {c: [run_means(r[0], r[1], acc) for _, r in rr] for c, rr in runs.items()}
+        p_all, per, p_min = seeds_test(means["granflow"], means["LAMMPS"])
+        seeds_txt = (f"seeds test ({len(seeds_g)} granflow runs, seeds {seeds_g}; {len(seeds_l)} LAMMPS runs, "
+                     f"seeds {seeds_l}): p = {p_all:.3g} (smallest possible {p_min:.3g}); per quantity mean z^2 "
+                     "(p): " + ", ".join(f"{q} {d:.2f} ({pq:.2g})" for q, (d, pq) in per.items()))
+        ctrl = {c: {q: between_seeds(means[c], q) for q in ("prof_nu", "prof_u", "prof_theta")}
+                for c in means if len(means[c]) > 1}
+        if ctrl:
+            seeds_txt += "; between seeds of one code, mean z^2 (block errors): " + "; ".join(
+                f"{c} " + ", ".join(f"{q} {min(v):.2f}-{max(v):.2f}" for q, v in d.items()) for c, d in ctrl.items())
+        lines.append(seeds_txt)
+        if p_min <= 0.05:
+            ok = p_all > 0.05
+            rule = "seeds test at 5 %"
+        else:
+            ok = ok_blocks
+            rule = (f"block errors with the halves as control (the seeds test needs more seeds: its smallest "
+                    f"possible p is {p_min:.2g})")
         all_ok &= ok
         verdict = "EQUAL within errors" if ok else "NOT equal within errors"
-        head = (f"[{inertia} inertia, {stiff_txt}] {args.seeds} seed(s) x {steps / steps_strain:.1f} strain units "
-                f"({steps} steps) per code from one developed state: {verdict}")
+        n_seeds = f"{len(seeds_g)} + {len(seeds_l)} seeds"
+        head = (f"[{inertia} inertia, {stiff_txt}] {n_seeds} x {steps / steps_strain:.1f} strain units "
+                f"({steps} steps) per run from one developed state: {verdict} by the {rule}")
         print(head)
         for ln in lines:
             print("  " + ln)
-        wall = ("reanalysis: see the run's own row" if args.reanalyse else
-                f"granflow {tg:.0f} s, LAMMPS {tl:.0f} s side by side")
+        def total(c):
+            known = [w for w in walls[c] if math.isfinite(w)]
+            unknown = len(walls[c]) - len(known)
+            return f"{sum(known):.0f} s" + (f" (+ {unknown} run(s) of an earlier version, not recorded)" if unknown else "")
+
+        wall = f"granflow {total('granflow')}, LAMMPS {total('LAMMPS')} of wall over the runs (side by side)"
         print(f"  wall time: {wall}", flush=True)
         stamp = (f"{_dt.datetime.now(_dt.timezone.utc).strftime('%Y-%m-%d %H:%M')} UTC | "
                  f"{platform.machine()}, nproc {os.cpu_count()} | git {commit}")
         row = (f"- DEM equivalence, shear cell 1528 disks, {stiff_txt}, {inertia} inertia: "
-                    f"{verdict} ({args.seeds} seed(s) x {steps / steps_strain:.1f} strain units per code "
-                    f"after {args.develop_strain:g} quick + {args.settle_strain:g} run-stiffness strain "
-                    f"units of development; errors: the larger of {args.blocks} and {max(2, args.blocks // 4)} "
-                    f"blocks per run{'; REANALYSIS of the saved series and profile blocks' if args.reanalyse else ''}). "
-                    + "; ".join(lines) + f"; wall time: {wall}"
-                    f" | {stamp} | `{command.strip()}`")
+               f"{verdict} by the {rule} ({n_seeds} x {steps / steps_strain:.1f} strain units per run "
+               f"after {args.develop_strain:g} quick + {args.settle_strain:g} run-stiffness strain "
+               f"units of development; block errors: the larger of {blocks} and {max(2, blocks // 4)} "
+               f"blocks per run{'; REANALYSIS of the stored runs' if args.reanalyse else ''}). "
+               + "; ".join(lines) + f"; wall time: {wall}"
+               f" | {stamp} | `{command.strip()}`")
         if not args.no_append:  # row by row, so a stopped run keeps the finished inertias
             sys.path.insert(0, str(ROOT / "benchmarks"))
             from _record import record
