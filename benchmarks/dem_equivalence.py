@@ -457,6 +457,9 @@ def main(argv=None):
     ap.add_argument("--strain", type=float, default=100.0, help="strain units each code runs")
     ap.add_argument("--seeds", type=int, default=1,
                     help="runs per code: seed 0 the developed state, k > 0 it plus 1e-6 u_w noise")
+    ap.add_argument("--run-seeds", default=None,
+                    help="comma list: run only these of the seeds where a run is missing (default all; "
+                         "several processes can share the seeds this way)")
     ap.add_argument("--codes", default="granflow,LAMMPS",
                     help="which codes to run where a seed's run is missing (the comparison uses "
                          "every stored run of both)")
@@ -479,6 +482,10 @@ def main(argv=None):
     samples = args.samples if args.samples is not None else max(1, int(round(4 * args.strain)))
     blocks = args.blocks if args.blocks is not None else max(2, int(round(args.strain / 5)))
     codes = {c.strip().lower() for c in args.codes.split(",") if c.strip()}
+    try:
+        run_seeds = None if args.run_seeds is None else {int(k) for k in args.run_seeds.split(",") if k.strip()}
+    except ValueError:
+        sys.exit(f"--run-seeds {args.run_seeds!r}: a comma list of seed numbers")
     if not codes <= {"granflow", "lammps"}:
         sys.exit(f"--codes {args.codes!r}: allowed granflow, LAMMPS")
     if "lammps" in codes and not args.reanalyse and shutil.which("lmp") is None:
@@ -516,7 +523,8 @@ def main(argv=None):
         walls = {"granflow": [], "LAMMPS": []}
         for seed in range(args.seeds):
             found = {c: load_run(run_file(meta_of(c, seed, samples)), meta_of(c, seed, samples)) for c in runs}
-            todo = [c for c in runs if found[c] is None and c.lower() in codes and not args.reanalyse]
+            todo = [c for c in runs if found[c] is None and c.lower() in codes and not args.reanalyse
+                    and (run_seeds is None or seed in run_seeds)]
             if todo:
                 if base is None:
                     base = developed(p, args.develop_strain, args.settle_strain)
