@@ -3,24 +3,14 @@ test over runs, the stored runs that stand in for shorter ones, and the refusal 
 made with other settings. Synthetic runs only: no DEM and no LAMMPS run here."""
 from __future__ import annotations
 
-import importlib.util
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
 
-BENCH = Path(__file__).resolve().parents[2] / "benchmarks"
+from tests.benchmark_scripts import load
 
-
-def _module():
-    spec = importlib.util.spec_from_file_location("dem_equivalence", BENCH / "dem_equivalence.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
-eq = _module()
+eq = load("dem_equivalence")
 QS = ("ke_trans", "prof_theta")
 
 

@@ -2,23 +2,13 @@
 the generated pages match them, and append_row refuses a bad row (issue 13 item 7)."""
 from __future__ import annotations
 
-import importlib.util
 import json
-from pathlib import Path
 
 import pytest
 
-BENCH = Path(__file__).resolve().parents[2] / "benchmarks"
+from tests.benchmark_scripts import BENCH, load
 
-
-def _module():
-    spec = importlib.util.spec_from_file_location("results_table", BENCH / "results_table.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
-rt = _module()
+rt = load("results_table")
 RECORDS = [BENCH / "results.jsonl", BENCH / "study_times.jsonl"]
 
 
