@@ -30,8 +30,8 @@ time-averaged mean), and the wall shear and normal stresses (force on each wall 
 length averaged over every step; LAMMPS's from the walls' ``contacts`` output through
 ``fix ave/time``). Errors are block standard errors (``--blocks`` blocks, pooled over seeds).
 
-Verdict. With enough seeds (at least 4 runs per code, where an exact permutation test can
-reach p <= 0.05): the seeds test (``seeds_test``), which takes the runs themselves as the
+Verdict. With enough seeds (where an exact permutation test can reach p <= 0.05: 4 runs of
+each code, or 4 and 3): the seeds test (``seeds_test``), which takes the runs themselves as the
 samples, so the slow flow states that a run's block errors miss enter through the spread
 between seeds; equal when p > 0.05. With fewer: the block-error rule, a quantity "equal within
 errors" when |difference| < 3 combined standard errors and a profile by its number of bins
@@ -138,6 +138,16 @@ def start_lammps(state, p, steps, every, d: Path):
     return proc, t0
 
 
+def lammps_loop_time(d: Path) -> float:
+    """LAMMPS's own "Loop time of T on 1 procs" [s] from the run's log (nan if absent): its
+    run's wall time, not counting the wait for granflow's side of the pair."""
+    import re
+
+    log = d / "log.lammps"
+    m = re.search(r"Loop time of ([0-9.eE+-]+)", log.read_text()) if log.exists() else None
+    return float(m.group(1)) if m else float("nan")
+
+
 def read_lammps(d: Path, p, every, meas: Measure):
     walls = np.loadtxt(d / "walls.txt", comments="#", ndmin=2)  # step fxlo fylo fxhi fyhi
     wall_at = {int(r[0]): r[1:] for r in walls}
@@ -242,6 +252,16 @@ def compare(g, lm, p, controls=None):
     return ok, lines
 
 
+def lammps_version() -> str:
+    """The version line ``lmp -h`` prints (e.g. "LAMMPS (29 Sep 2021 - Update 2)"), or "unknown"."""
+    try:
+        out = subprocess.run(["lmp", "-h"], capture_output=True, text=True, timeout=30).stdout
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+    m = next((ln.strip() for ln in out.splitlines() if ln.strip().startswith("Large-scale")), "")
+    return m.split("-", 1)[-1].strip() if m else "unknown"
+
+
 def git_commit():
     try:
         return subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True,
@@ -278,7 +298,7 @@ def save_run(path: Path, meta: dict, series: dict, blocks, wall: float):
 
 
 def load_run(path: Path, meta: dict):
-    """(series, profile blocks, wall) of the stored run at ``path`` cut to ``meta['samples']``
+    """(series, profile blocks, wall, stored settings) of the stored run at ``path`` cut to ``meta['samples']``
     snapshots, or None if there is none or it is shorter. A run of S strain units from the
     developed state is the first S units of any longer run with the same settings (the same
     trajectory, snapshots at the same steps), so a longer run serves a shorter request. A
@@ -300,7 +320,7 @@ def load_run(path: Path, meta: dict):
     if stored["samples"] < n:
         return None
     nb = n // meta["per_block"]
-    return {k: v[:n] for k, v in series.items()}, blocks[:nb], wall * n / stored["samples"]
+    return {k: v[:n] for k, v in series.items()}, blocks[:nb], wall * n / stored["samples"], stored
 
 
 def legacy_runs(inertia: str, quick: bool, meta_of):
@@ -316,6 +336,9 @@ def legacy_runs(inertia: str, quick: bool, meta_of):
             if f"{tag}_ke_trans_0" not in f.files:
                 continue
             series = {k: f[f"{tag}_{k}_0"] for k in SCALARS}
+            n_blocks = f[f"{tag}_profile_blocks_0"].shape[0]
+            if len(series["ke_trans"]) != 400 or n_blocks != 20:   # not that version's layout
+                continue
             meta = meta_of(code, 0, len(series["ke_trans"]))
             if meta is None or run_file(meta).exists():   # other settings than asked for, or done
                 continue
@@ -323,25 +346,23 @@ def legacy_runs(inertia: str, quick: bool, meta_of):
 
 
 # --------------------------------------------------------------------------- the seeds test
-def run_means(series: dict, blocks, acc: ProfileAccumulator, per_block_groups=(1, 4)):
+def run_means(series: dict, blocks, acc: ProfileAccumulator):
     """{quantity: (time mean, block standard error)} of one run: the scalars and the area
     fraction, u and Theta profiles; the error is the larger of the block errors with the run's
-    blocks and with blocks 4 times longer (as ``summary``)."""
+    blocks and with a quarter as many (blocks merged as ``summary`` merges them)."""
     out = {}
     nb = len(blocks)
+    coarse = nb // 4 if nb // 4 >= 2 else nb
     for k in SCALARS:
         v = np.asarray(series[k])
-        errs = [block_standard_error(_block_means(v, nb // g)) for g in per_block_groups if nb // g >= 2]
-        out[k] = (float(v.mean()), float(max(errs)))
+        out[k] = (float(v.mean()), float(max(block_standard_error(_block_means(v, nb)),
+                                             block_standard_error(_block_means(v, coarse)))))
     B = np.asarray(blocks)
     full = acc._profiles(B.sum(axis=0))
-    errs = []
-    for g in per_block_groups:
-        if nb // g < 2:
-            continue
-        merged = B[: (nb // g) * g].reshape(nb // g, g, *B.shape[1:]).sum(axis=1)
-        errs.append(block_standard_error(np.array([acc._profiles(b) for b in merged])))
-    se = np.max(np.array(errs), axis=0)
+    g = nb // coarse
+    merged = B[: coarse * g].reshape(coarse, g, *B.shape[1:]).sum(axis=1)
+    se = np.maximum(block_standard_error(np.array([acc._profiles(b) for b in B])),
+                    block_standard_error(np.array([acc._profiles(b) for b in merged])))
     for c, k in ((0, "nu"), (1, "u"), (3, "theta")):
         out[f"prof_{k}"] = (full[c], se[c])
     return out
@@ -411,11 +432,23 @@ def between_seeds(runs: list, q: str) -> list:
     return out
 
 
-def run_granflow(state, p, steps, every, meas: Measure, ckpt: Path):
+def pair_distances(runs: dict, means: dict):
+    """Mean z^2 over the area fraction, u and Theta profiles between each granflow run and each
+    LAMMPS run (their own block errors): (pairs of one seed, pairs of two seeds)."""
+    twins, others = [], []
+    for (sg, _), mg in zip(runs["granflow"], means["granflow"]):
+        for (sl, _), ml in zip(runs["LAMMPS"], means["LAMMPS"]):
+            d = float(np.mean([between_seeds([mg, ml], q)[0] for q in ("prof_nu", "prof_u", "prof_theta")]))
+            (twins if sg == sl else others).append(d)
+    return twins, others
+
+
+def run_granflow(state, p, steps, every, meas: Measure, ckpt: Path, meta: dict | None = None):
     """granflow's run from ``state``: ``steps`` steps, a snapshot into ``meas`` every ``every``
     (the walls' mean force over the steps since the last one); wall seconds of the run. Saves
     the system and the measurement after every block of snapshots to ``ckpt`` and resumes from
-    it (a stopped session loses at most one block)."""
+    it (a stopped session loses at most one block). ``meta``: the run's settings, kept in the
+    checkpoint; one made with other settings (``RUN_KEYS``) or beyond ``steps`` is refused."""
     from granflow.io.atomic import atomic_path
 
     s = fresh(p, state["x"], state["y"], state["vx"], state["vy"], state["omega"])
@@ -423,6 +456,14 @@ def run_granflow(state, p, steps, every, meas: Measure, ckpt: Path):
     wall0 = 0.0
     if ckpt.exists():
         with np.load(ckpt) as f:
+            if meta is not None:
+                import ast
+
+                stored = dict(ast.literal_eval(str(f["meta"]))) if "meta" in f.files else {}
+                differ = [k for k in RUN_KEYS if stored.get(k) != meta[k]]
+                if differ or int(f["done"]) > steps:
+                    sys.exit(f"{ckpt.name}: a checkpoint of another run ({', '.join(differ) or 'longer'}): "
+                             f"move it away to start this one")
             s = DEMSystem.from_state_dict({k[4:]: f[k] for k in f.files if k.startswith("sys_")})
             meas.prof.load_state_dict({k[5:]: f[k] for k in f.files if k.startswith("prof_")})
             meas.series = {k: list(f[f"series_{k}"]) for k in SCALARS}
@@ -446,6 +487,7 @@ def run_granflow(state, p, steps, every, meas: Measure, ckpt: Path):
             with atomic_path(ckpt) as tmp:
                 with open(tmp, "wb") as fh:
                     np.savez(fh, done=np.int64(done), wall=np.float64(wall0 + time.perf_counter() - t0),
+                             meta=np.array(repr(sorted((meta or {}).items()))),
                              **{f"sys_{k}": v for k, v in s.state_dict().items()},
                              **{f"prof_{k}": v for k, v in meas.prof.state_dict().items()},
                              **{f"series_{k}": np.asarray(meas.series[k]) for k in SCALARS})
@@ -475,6 +517,10 @@ def main(argv=None):
                     help="snapshots per run (default 4 per strain unit: 400 for 100)")
     ap.add_argument("--blocks", type=int, default=None,
                     help="blocks per run for the errors (default one per 5 strain units: 20 for 100)")
+    ap.add_argument("--warmup-blocks", type=int, default=1,
+                    help="blocks at the start of each run left out of the seeds test (default 1: "
+                         "a run and its LAMMPS twin of one seed start from one state and part "
+                         "within about a strain unit; 5 strain units of a 50-unit run)")
     ap.add_argument("--no-append", action="store_true", help="print only, record nothing")
     ap.add_argument("--reanalyse", action="store_true",
                     help="no runs: redo the comparison from the stored runs (benchmarks/_work/equiv_run_*.npz)")
@@ -494,6 +540,7 @@ def main(argv=None):
         sys.exit(f"--samples {samples} must be a multiple of --blocks {blocks}")
     command = "python benchmarks/dem_equivalence.py " + " ".join(argv if argv is not None else sys.argv[1:])
     commit = git_commit()
+    lmp_version = lammps_version() if shutil.which("lmp") else "unknown"
     all_ok = True
     for inertia in [s.strip() for s in args.inertia.split(",") if s.strip()]:
         p = ShearCellParams(inertia=inertia)
@@ -510,7 +557,8 @@ def main(argv=None):
             return {"code": code, "inertia": inertia, "k_n_over_m": float(p.k_n_over_m), "dt": float(p.dt),
                     "every": int(every), "per_block": int(per_block), "develop_strain": float(args.develop_strain),
                     "settle_strain": float(args.settle_strain), "seed": int(seed),
-                    "noise_over_u_w": 0.0 if seed == 0 else NOISE, "samples": int(n_samples)}
+                    "noise_over_u_w": 0.0 if seed == 0 else NOISE, "samples": int(n_samples),
+                    "version": commit if code == "granflow" else lmp_version}
 
         # the first version kept seed 0 of both codes in one file, made at 400 snapshots over
         # 100 strain units in 20 blocks after 150 + 10 units of development
@@ -535,19 +583,19 @@ def main(argv=None):
                     st["vy"] = st["vy"] + NOISE * p.u_w * rng.standard_normal(st["vy"].size)
                 proc = None
                 if "LAMMPS" in todo:
-                    d = WORK / f"equiv_lammps_{inertia}_{seed}{'_quick' if args.quick else ''}"
+                    d = WORK / run_file(meta_of("LAMMPS", seed, samples)).stem.replace("equiv_run_lammps", "equiv_lammps")
                     proc, t0 = start_lammps(st, p, steps, every, d)
                 if "granflow" in todo:
                     g = Measure(p, per_block)
                     meta = meta_of("granflow", seed, samples)
                     ckpt = run_file(meta).with_suffix(".ckpt.npz")
-                    tg = run_granflow(st, p, steps, every, g, ckpt)
+                    tg = run_granflow(st, p, steps, every, g, ckpt, meta)
                     save_run(run_file(meta), meta, g.series, g.prof.blocks, tg)
                     ckpt.unlink(missing_ok=True)
                 if proc is not None:
                     if proc.wait() != 0:
                         sys.exit(f"LAMMPS failed (see {d / 'log.lammps'})")
-                    tl = time.perf_counter() - t0
+                    tl = lammps_loop_time(d)
                     m = Measure(p, per_block)
                     read_lammps(d, p, every, m)
                     meta = meta_of("LAMMPS", seed, samples)
@@ -576,20 +624,35 @@ def main(argv=None):
         ok_blocks, block_lines = compare(gs, ls, p, controls)
         lines += block_lines
         # the seeds test: runs as the samples (needs several seeds of both codes)
-        means = {c: [run_means(r[0], r[1], acc) for _, r in rr] for c, rr in runs.items()}
+        w = max(0, args.warmup_blocks)
+        if w >= blocks - 1:
+            sys.exit(f"--warmup-blocks {w}: leaves fewer than 2 of the {blocks} blocks")
+        means = {c: [run_means({k: np.asarray(v)[w * per_block:] for k, v in r[0].items()}, r[1][w:], acc)
+                     for _, r in rr] for c, rr in runs.items()}
         p_all, per, p_min = seeds_test(means["granflow"], means["LAMMPS"])
         seeds_txt = (f"seeds test ({len(seeds_g)} granflow runs, seeds {seeds_g}; {len(seeds_l)} LAMMPS runs, "
-                     f"seeds {seeds_l}): p = {p_all:.3g} (smallest possible {p_min:.3g}); per quantity mean z^2 "
-                     "(p): " + ", ".join(f"{q} {d:.2f} ({pq:.2g})" for q, (d, pq) in per.items()))
+                     f"seeds {seeds_l}; each run without its first {w} block(s)): p = {p_all:.3g} (smallest "
+                     f"possible {p_min:.3g}); per quantity mean z^2 (p): "
+                     + ", ".join(f"{q} {d:.2f} ({pq:.2g})" for q, (d, pq) in per.items()))
         ctrl = {c: {q: between_seeds(means[c], q) for q in ("prof_nu", "prof_u", "prof_theta")}
                 for c in means if len(means[c]) > 1}
         if ctrl:
             seeds_txt += "; between seeds of one code, mean z^2 (block errors): " + "; ".join(
                 f"{c} " + ", ".join(f"{q} {min(v):.2f}-{max(v):.2f}" for q, v in d.items()) for c, d in ctrl.items())
+        # a pair of one seed starts from one state: were such twins closer than other pairs?
+        twins, others = pair_distances(runs, means)
+        if twins:
+            seeds_txt += (f"; granflow-LAMMPS mean z^2 over the three profiles, twins of one seed "
+                          f"{np.mean(twins):.2f} ({len(twins)} pairs), runs of other seeds {np.mean(others):.2f} "
+                          f"({len(others)} pairs)")
+        versions = {c: sorted({str(r[3].get("version", "not recorded")) for _, r in rr}) for c, rr in runs.items()}
+        seeds_txt += f"; made with granflow {', '.join(versions['granflow'])}, LAMMPS {', '.join(versions['LAMMPS'])}"
         lines.append(seeds_txt)
+        complete = (seeds_g == seeds_l == list(range(args.seeds)))
         if p_min <= 0.05:
             ok = p_all > 0.05
-            rule = "seeds test at 5 %"
+            rule = ("seeds test at 5 % (no difference found" if ok else "seeds test at 5 % (a difference found") + \
+                f" with {len(seeds_g)} + {len(seeds_l)} runs)"
         else:
             ok = ok_blocks
             rule = (f"block errors with the halves as control (the seeds test needs more seeds: its smallest "
@@ -618,7 +681,9 @@ def main(argv=None):
                f"blocks per run{'; REANALYSIS of the stored runs' if args.reanalyse else ''}). "
                + "; ".join(lines) + f"; wall time: {wall}"
                f" | {stamp} | `{command.strip()}`")
-        if not args.no_append:  # row by row, so a stopped run keeps the finished inertias
+        if not complete:
+            print(f"  partial: seeds {seeds_g} (granflow) and {seeds_l} (LAMMPS) of 0-{args.seeds - 1}; no row recorded")
+        if not args.no_append and complete:  # row by row, so a stopped run keeps the finished inertias
             sys.path.insert(0, str(ROOT / "benchmarks"))
             from _record import record
 

@@ -21,23 +21,27 @@ def _run(ke, theta, err=0.1):
 
 
 def test_seeds_test_statistic_is_the_mean_z2_of_the_group_means():
-    """D_q by hand: (mean_A - mean_B)^2 / (s^2 (1/n_A + 1/n_B)) averaged over the bins."""
+    """D_q by hand: (mean_A - mean_B)^2 / (s^2 (1/n_A + 1/n_B)) averaged over the bins, s^2 the
+    mean over all five runs of their squared errors (the runs' errors differ, so a pooling per
+    group or per run would give another number)."""
     rng = np.random.default_rng(3)
-    a = [_run(rng.normal(), rng.normal(size=5)) for _ in range(3)]
-    b = [_run(rng.normal(), rng.normal(size=5)) for _ in range(2)]
+    errs = [0.1, 0.2, 0.3, 0.4, 0.5]
+    a = [_run(rng.normal(), rng.normal(size=5), errs[i]) for i in range(3)]
+    b = [_run(rng.normal(), rng.normal(size=5), errs[3 + i]) for i in range(2)]
     _, per, _ = eq.seeds_test(a, b, QS)
+    s2 = np.mean(np.square(errs))
     ma = np.mean([r["prof_theta"][0] for r in a], axis=0)
     mb = np.mean([r["prof_theta"][0] for r in b], axis=0)
-    expect = np.mean((ma - mb) ** 2 / (0.1**2 * (1 / 3 + 1 / 2)))
+    expect = np.mean((ma - mb) ** 2 / (s2 * (1 / 3 + 1 / 2)))
     assert per["prof_theta"][0] == pytest.approx(expect, rel=1e-12)
-    ke = (np.mean([r["ke_trans"][0] for r in a]) - np.mean([r["ke_trans"][0] for r in b])) ** 2 / (0.01 * (5 / 6))
+    ke = (np.mean([r["ke_trans"][0] for r in a]) - np.mean([r["ke_trans"][0] for r in b])) ** 2 / (s2 * (5 / 6))
     assert per["ke_trans"][0] == pytest.approx(ke, rel=1e-12)
 
 
 def test_seeds_test_smallest_p_for_a_shifted_code_and_one_for_the_same_runs():
     """Four runs each: a code whose every run is 10 errors off in Theta is the most extreme of
-    the 70 splits (with its mirror: p = 2/70); two codes with the same four runs give the
-    smallest statistic of all splits, p = 1."""
+    the 70 splits (with its mirror: p = 2/70); a code whose runs are the same draws with one
+    error of noise more is not."""
     rng = np.random.default_rng(7)
     base = [rng.normal(scale=0.1, size=5) for _ in range(4)]   # seed-to-seed spread: one error
     a = [_run(0.0, t) for t in base]
@@ -46,9 +50,10 @@ def test_seeds_test_smallest_p_for_a_shifted_code_and_one_for_the_same_runs():
     assert p_min == pytest.approx(2 / math.comb(8, 4))
     assert p == pytest.approx(p_min)
     assert per["prof_theta"][1] == pytest.approx(p_min)
-    same = [_run(0.0, t) for t in base]
+    # no shift: the observed split is not among the extreme ones (p far above 5 %)
+    same = [_run(0.0, t + rng.normal(scale=0.1, size=5)) for t in base]
     p_same, _, _ = eq.seeds_test(a, same, QS)
-    assert p_same == pytest.approx(1.0)
+    assert p_same > 0.2
 
 
 def test_seeds_test_cannot_decide_with_too_few_runs():
@@ -86,7 +91,7 @@ def test_a_longer_stored_run_serves_its_first_part_and_another_case_is_refused(t
     eq.save_run(path, _meta(), series, blocks, 80.0)
     got = eq.load_run(path, _meta(samples=8))
     assert got is not None
-    s, b, wall = got
+    s, b, wall, stored = got
     assert np.array_equal(s["ke_trans"], np.arange(8.0)) and np.array_equal(b, blocks[:2]) and wall == 40.0
     assert eq.load_run(path, _meta(samples=32)) is None   # shorter than asked: run again
     with pytest.raises(SystemExit, match="every = 100"):
@@ -114,3 +119,28 @@ def test_granflow_run_resumed_from_its_block_checkpoint_is_the_uninterrupted_run
     for k in eq.SCALARS:
         assert np.array_equal(np.asarray(whole.series[k]), np.asarray(resumed.series[k])), k
     assert np.array_equal(np.array(whole.prof.blocks), np.array(resumed.prof.blocks))
+
+
+def test_a_checkpoint_of_another_run_is_refused(tmp_path):
+    """run_granflow refuses (exit, naming the file) a checkpoint whose settings differ."""
+    p = eq.quick_preset(eq.ShearCellParams(inertia="disk", L=0.1, h=0.1, eps_mean=0.7))
+    s = eq.shear_cell(p)
+    state = {k: s.field(k) for k in ("x", "y", "vx", "vy", "omega")}
+    ckpt = tmp_path / "run.ckpt.npz"
+    eq.run_granflow(state, p, 2 * 20 * 4, 20, eq.Measure(p, 4), ckpt, _meta(every=20, per_block=4))
+    assert ckpt.exists()
+    with pytest.raises(SystemExit, match="run.ckpt.npz: a checkpoint of another run \\(every\\)"):
+        eq.run_granflow(state, p, 2 * 20 * 4, 20, eq.Measure(p, 4), ckpt, _meta(every=10, per_block=4))
+
+
+def test_pair_distances_splits_twins_from_other_pairs():
+    """Seeds 0 and 1 of both codes with the same two profiles (0 and 0.1, errors 0.1): twins
+    of one seed are 0 apart, the other pairs (0.1 / (0.1 sqrt 2))^2 = 0.5 in every profile."""
+    m = []
+    for level in (0.0, 0.1):
+        r = _run(0.0, np.full(5, level))
+        r["prof_nu"] = r["prof_u"] = r["prof_theta"]
+        m.append(r)
+    seeds = [(0, None), (1, None)]
+    twins, others = eq.pair_distances({"granflow": seeds, "LAMMPS": seeds}, {"granflow": m, "LAMMPS": m})
+    assert twins == pytest.approx([0.0, 0.0]) and others == pytest.approx([0.5, 0.5])
