@@ -12,6 +12,8 @@ Records one row per cell and core count in benchmarks/results.jsonl (RESULTS.md)
 
 LAMMPS's figure is its "Loop time" (setup and file reading excluded); granflow's is the wall
 time of ``DEMSystem.run`` after a warm-up call (compilation excluded; it is cached on disk).
+Before the timings, each cell's line says where granflow's serial step goes (``where_time_goes``:
+the kernel's own counters per loop, and what drives each loop's cost).
 """
 from __future__ import annotations
 
@@ -88,6 +90,25 @@ def time_granflow(s: DEMSystem, steps: int, threads: int) -> float:
     return run.n * steps / el
 
 
+def where_time_goes(s: DEMSystem, steps: int) -> str:
+    """One line: granflow's serial step split by the kernel's own cycle counters
+    (``DEMSystem.profile``: rebuild, pairs, walls, integration, us per step) over ``steps``
+    steps from ``s``, with what drives each loop's cost: rebuilds per step and the cost of one,
+    listed pairs and contacts per disk, ns per listed pair."""
+    run = DEMSystem.from_state_dict(s.state_dict())
+    run.threads = 1
+    c0 = float(run.acc[E.A_CONTACTS]), float(run.acc[E.A_STEPS])
+    prof = run.profile(steps)
+    contacts = (float(run.acc[E.A_CONTACTS]) - c0[0]) / max(float(run.acc[E.A_STEPS]) - c0[1], 1.0) / run.n
+    listed = int(run.nb_start[-1])
+    every = 1.0 / prof["rebuilds_per_step"] if prof["rebuilds_per_step"] else float("inf")
+    return (f"where granflow's serial step goes ({steps} steps, {prof['wall']:.1f} us a step of wall): rebuild "
+            f"{prof['rebuild']:.1f} us (one every {every:.0f} steps, {prof['rebuild_each']:.0f} us each), pairs "
+            f"{prof['pairs']:.1f} us ({listed / run.n:.2f} listed pairs and {contacts:.3f} contacts per disk: "
+            f"{1e3 * prof['pairs'] / max(listed, 1):.1f} ns per listed pair), walls {prof['walls']:.1f} us, "
+            f"integration {prof['integration']:.1f} us, other {prof['other']:.1f} us")
+
+
 def time_lammps(s: DEMSystem, p: ShearCellParams, steps: int, ranks: int, tag: str) -> float:
     d = WORK / f"lammps_{tag}"
     d.mkdir(parents=True, exist_ok=True)
@@ -126,6 +147,8 @@ def main(argv=None):
              f"{platform.machine()}, nproc {ncores}")
     command = "python benchmarks/dem_vs_lammps.py " + " ".join(argv if argv is not None else sys.argv[1:])
     for s, pp, steps, tag in ((small, p, args.steps, "small"), (big, pbig, args.steps // 4, "big")):
+        profile = where_time_goes(s, min(steps, 20000))
+        print(f"DEM shear cell {s.n} disks: {profile}", flush=True)
         for c in core_counts:
             n_steps = steps if c == 1 else max(100, int(steps * args.multi_steps_fraction))
             # alternate the two so that a load spike on this shared machine hits both alike
@@ -139,11 +162,12 @@ def main(argv=None):
             how = "numba threads" if c > 1 else "serial kernel"
             lines.append(f"{line} | {stamp} | {n_steps} steps from the same developed state, paper "
                          f"stiffness, best of {args.repeats}; granflow {how}, LAMMPS "
-                         f"{'mpirun -np ' + str(c) if c > 1 else 'lmp serial'} | `{command.strip()}`")
+                         f"{'mpirun -np ' + str(c) if c > 1 else 'lmp serial'}; {profile} | `{command.strip()}`")
             rows.append(dict(benchmark="dem_vs_lammps", case=f"{s.n} disks, {c} core{'s' if c > 1 else ''}",
                              figure=round(g / 1e6, 2), unit="M particle-steps/s", peer="LAMMPS", peer_figure=round(lm / 1e6, 2),
                              note=f"{n_steps} steps from the same developed state, paper stiffness, best of "
-                                  f"{args.repeats}; granflow {how}, LAMMPS {'mpirun -np ' + str(c) if c > 1 else 'lmp serial'}"))
+                                  f"{args.repeats}; granflow {how}, LAMMPS {'mpirun -np ' + str(c) if c > 1 else 'lmp serial'}"
+                                  + (f"; {profile}" if c == 1 else "")))
     if not args.no_append:
         import sys as _sys
 
