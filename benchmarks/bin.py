@@ -9,7 +9,8 @@ issue's 8000-cell goal and of the earlier entries) and "shipped" (the case's own
 to 20 cm above the plate, 40 x 250 = 10000 cells, and half the time step near the orifice). Two figures per model, wall time
 / simulated time: the start-up, t = 0 to ``--warmup`` (the fill compacts and the outflow starts,
 with small steps), and the discharge after it, ``--warmup`` to ``--warmup + --t-sim`` (what
-most of a 2 s run costs). Earlier entries of RESULTS.md timed only t = 0.02-0.04 s, inside the
+most of a 2 s run costs). Each line then says where a step's time goes: the outer passes per
+step and a cProfile split of ten more steps by the step's parts (``PARTS``). Earlier entries of RESULTS.md timed only t = 0.02-0.04 s, inside the
 start-up, which is not representative of a whole run.
 
 The peer's figure, 440-1700 s of wall time per simulated second for OpenFOAM v1912
@@ -30,13 +31,30 @@ from pathlib import Path
 from granflow.continuum.bin2d import BinModel
 from granflow.io.case import load_case
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _profile import profile_split  # noqa: E402
+
 HERE = Path(__file__).resolve().parent
 CASES = {"S-S": "cases/bin_ss.toml", "S-R-O": "cases/bin_sro.toml"}
 GRIDS = {"uniform": ["numerics.dy_fine=0.005"], "shipped": []}   # dy_fine = dy: uniform rows
 OPENFOAM = (440.0, 1700.0)  # [s wall per s simulated], quoted: docs/validation.md#openfoam-on-this-bin
 
 
-def measure(path, orifice, t_sim, warmup, sets=()):
+#: where a bin step's time goes (``profile_split``), by the module of each part of the step
+PARTS = (("closures and properties", ("granflow/closures/", "continuum/bin_properties.py")),
+         ("momentum assembly", ("continuum/bin_momentum.py",)),
+         ("continuity: transport and eps correction", ("continuum/bin_continuity.py", "continuum/bin_limiters.py")),
+         ("granular energy", ("continuum/bin_energy.py",)),
+         ("fluidity", ("continuum/bin_fluidity.py",)),
+         ("linear solves (stencil BiCGSTAB, SuperLU)", ("continuum/stencil.py", "scipy/sparse", "_superlu")),
+         ("numba assembly kernels", ("continuum/bin_kernels.py",)),
+         ("Anderson mixing (its least squares)", ("continuum/anderson.py", "numpy/linalg")),
+         ("outer passes and step control", ("continuum/bin2d.py", "continuum/bin_dt.py")))
+
+
+def measure(path, orifice, t_sim, warmup, sets=(), profile_steps=10):
+    """Time the start-up (t = 0 to ``warmup``) and the discharge after it (``t_sim``), then
+    profile ``profile_steps`` more steps (``PARTS``)."""
     case = load_case(HERE.parent / path, [f"geometry.orifice={orifice}", *sets])
     m = BinModel(case)
     t0 = time.perf_counter()
@@ -44,11 +62,22 @@ def measure(path, orifice, t_sim, warmup, sets=()):
         m.step()
     t1, s0, it0, rej0 = time.perf_counter(), m.time, m.iteration, m.rejections
     start_up = (t1 - t0) / max(m.time, 1e-300), m.iteration, m.rejections
+    passes = 0
     while m.time < warmup + t_sim:
         m.step()
+        passes += m.last_outer
     wall = time.perf_counter() - t1
     sim = m.time - s0
-    return m, wall / sim, m.iteration - it0, m.rejections - rej0, sim, start_up
+    steps = m.iteration - it0
+
+    def more():
+        for _ in range(profile_steps):
+            m.step()
+
+    _, shares, prof_s = profile_split(more, PARTS)
+    where = (f"{passes / max(steps, 1):.1f} outer passes a step over the discharge; cProfile of {profile_steps} more "
+             f"steps ({prof_s:.1f} s): " + ", ".join(f"{k} {100 * v:.0f} %" for k, v in shares.items()))
+    return m, wall / sim, steps, m.rejections - rej0, sim, start_up, where
 
 
 def main(argv=None):
@@ -66,7 +95,8 @@ def main(argv=None):
     lines, rows = [], []
     grids = list(GRIDS) if args.grid == "both" else [args.grid]
     for grid, (label, path) in ((g, c) for g in grids for c in CASES.items()):
-        m, rate, steps, rej, sim, (rate0, steps0, rej0) = measure(path, args.orifice, args.t_sim, args.warmup, GRIDS[grid])
+        m, rate, steps, rej, sim, (rate0, steps0, rej0), where = measure(path, args.orifice, args.t_sim, args.warmup,
+                                                                          GRIDS[grid])
         cells = m.grid.nx * m.grid.ny
         lo, hi = OPENFOAM
         lines.append(
@@ -78,11 +108,11 @@ def main(argv=None):
             f"(QUOTED, docs/validation.md#openfoam-on-this-bin, not re-run: not installed here; it never reached a plateau), "
             f"ratio {lo / rate:.2f}-{hi / rate:.2f} (discharge) | {stamp} | {machine} | "
             f"numba assembly (bin_kernels), inner solves to 1e-6, line-preconditioned BiCGSTAB, load average {load0:.1f} -> "
-            f"{os.getloadavg()[0]:.1f} | {cmd}")
+            f"{os.getloadavg()[0]:.1f}; {where} | {cmd}")
         print(lines[-1], flush=True)
         where = f"{label}, {'uniform' if grid == 'uniform' else 'fine-zone (shipped)'} {cells} cells, D_o = {100 * args.orifice:.1f} cm"
         note = (f"{steps} steps, {rej} rejected, W = {m.w_now:.2f} kg/(s m) at t = {m.time:.3f} s; load average "
-                f"{load0:.1f} -> {os.getloadavg()[0]:.1f}")
+                f"{load0:.1f} -> {os.getloadavg()[0]:.1f}; {where}")
         rows.append(dict(benchmark="bin_discharge", case=f"{where}, discharge t = {args.warmup}-{args.warmup + args.t_sim} s",
                          figure=round(rate, 1), unit="s wall per simulated s",
                          peer="OpenFOAM twoPhaseEulerFoam (quoted, not re-run)", peer_figure=list(OPENFOAM), note=note))

@@ -19,11 +19,9 @@ lower bound on its cost.
 from __future__ import annotations
 
 import argparse
-import cProfile
 import datetime as dt
 import os
 import platform
-import pstats
 import sys
 import time
 from pathlib import Path
@@ -33,6 +31,9 @@ import numpy as np
 import granflow
 from granflow.continuum import couette1d as c
 from granflow.continuum.couette_bvp import solve_couette_bvp
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _profile import profile_split  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 CASES = {"S-S": "cases/couette_ss.toml", "S-R-O": "cases/couette_sro.toml"}
@@ -62,23 +63,8 @@ _PARTS = (("closures", ("granflow/closures/",)), ("eps inversion", ("granflow/co
 def profile_ours(case):
     """(SolveStats, {part: share of the profiled time}, profiled seconds) of one solve."""
     pb = c.problem_from_case(case)
-    prof = cProfile.Profile()
-    prof.enable()
-    _, _, stats = c.solve(pb, case.numerics.route, case.numerics.rtol)
-    prof.disable()
-    st = pstats.Stats(prof)
-    parts = {name: 0.0 for name, _ in _PARTS}
-    parts["numpy and the rest"] = 0.0
-    for (file, _, func), (_, _, tottime, _, _) in st.stats.items():
-        where = file.replace("\\", "/") + " " + func
-        for name, keys in _PARTS:
-            if any(k in where for k in keys):
-                parts[name] += tottime
-                break
-        else:
-            parts["numpy and the rest"] += tottime
-    total = sum(parts.values())
-    return stats, {k: v / total for k, v in parts.items()}, total
+    (_, _, stats), shares, total = profile_split(lambda: c.solve(pb, case.numerics.route, case.numerics.rtol), _PARTS)
+    return stats, shares, total
 
 
 def work_line(label, stats, shares, total):
