@@ -259,7 +259,7 @@ def lammps_version() -> str:
     except (OSError, subprocess.SubprocessError):
         return "unknown"
     m = next((ln.strip() for ln in out.splitlines() if ln.strip().startswith("Large-scale")), "")
-    return m.split("-", 1)[-1].strip() if m else "unknown"
+    return m.split(" - ", 1)[1].strip() if " - " in m else "unknown"
 
 
 def git_commit():

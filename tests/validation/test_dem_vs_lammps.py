@@ -50,3 +50,41 @@ def test_dem_same_trajectory_as_lammps(tmp_path, preset, inertia):
     assert np.max(np.abs(vx - last["vx"])) < 1e-7 * p.u_w
     assert np.max(np.abs(vy - last["vy"])) < 1e-7 * p.u_w
     assert np.max(np.abs(s.field("omega")[ids] - last["omegaz"])) < 1e-7 * p.u_w / p.d
+
+
+@pytest.mark.parametrize("inertia, k_rot", [("disk", 0.5), ("sphere", 0.4)])
+def test_disk_pressed_on_a_moving_wall_slides_then_rolls(tmp_path, inertia, k_rot):
+    """One disk pushed onto the bottom wall (moving at -u_w) by a body force of 2e4 m/s^2: Coulomb
+    friction accelerates and spins it until it rolls without slipping: the rigid-body limit has
+    no slip at the contact point below the centre, whose velocity is v + omega r = -u_w, and the
+    one friction impulse J gives m v = J and I omega = J r, so v = -u_w k/(1 + k) and
+    omega r = -u_w/(1 + k) with k = I/(m r^2). With LAMMPS installed, its run of the exported law is the same to
+    1e-9 of u_w at every 4000 steps (the wall's sliding, its history rescaling and the rolling
+    contact over 20 000 steps; the short trajectory test has few such wall contacts)."""
+    from granflow.dem.lammps import atoms_data
+    from granflow.dem.system import Box, DEMSystem
+
+    p = ShearCellParams(inertia=inertia)
+    r, g = 0.5 * p.d, 2.0e4
+    box = Box(L=p.L, Ly=p.h, walls=True, periodic_y=False, U_lo=-p.u_w, U_hi=p.u_w, g_y=-g)
+    s = DEMSystem(np.array([0.2]), np.array([r * (1 - 1e-4)]), np.zeros(1), np.zeros(1), np.zeros(1), r, p.mass,
+                  box, p.law, p.dt, p.skin_over_d * p.d, inertia=inertia)
+    steps, every = 20000, 4000
+    lammps = None
+    if LMP is not None:
+        (tmp_path / "data.cell").write_text(atoms_data(s, p.L, p.h, p.d, p.rho_s, "spin"))
+        script = input_script(p, "data.cell", steps, dump_every=every, dump_name="dump.cell")
+        script = script.replace("fix integrate", f"fix grav all gravity {g!r} vector 0 -1 0\nfix integrate")
+        (tmp_path / "in.cell").write_text(script)
+        subprocess.run([LMP, "-in", "in.cell", "-log", "none", "-screen", "none"], cwd=tmp_path, check=True,
+                       timeout=120)
+        lammps = {sn.timestep: sn for sn in parse_dump((tmp_path / "dump.cell").read_text())}
+    for step in range(every, steps + 1, every):
+        s.run(every)
+        if lammps is not None:
+            sn = lammps[step]
+            assert abs(s.P[E.IVX, 0] - sn["vx"][0]) < 1e-9 * p.u_w
+            assert abs(s.P[E.IOM, 0] - sn["omegaz"][0]) * r < 1e-9 * p.u_w
+    k = k_rot
+    assert s.P[E.IVX, 0] == pytest.approx(-p.u_w * k / (1 + k), rel=1e-6)
+    assert s.P[E.IOM, 0] * r == pytest.approx(-p.u_w / (1 + k), rel=1e-6)
