@@ -347,25 +347,10 @@ def legacy_runs(inertia: str, quick: bool, meta_of):
 
 # --------------------------------------------------------------------------- the seeds test
 def run_means(series: dict, blocks, acc: ProfileAccumulator):
-    """{quantity: (time mean, block standard error)} of one run: the scalars and the area
-    fraction, u and Theta profiles; the error is the larger of the block errors with the run's
-    blocks and with a quarter as many (blocks merged as ``summary`` merges them)."""
-    out = {}
-    nb = len(blocks)
-    coarse = nb // 4 if nb // 4 >= 2 else nb
-    for k in SCALARS:
-        v = np.asarray(series[k])
-        out[k] = (float(v.mean()), float(max(block_standard_error(_block_means(v, nb)),
-                                             block_standard_error(_block_means(v, coarse)))))
-    B = np.asarray(blocks)
-    full = acc._profiles(B.sum(axis=0))
-    g = nb // coarse
-    merged = B[: coarse * g].reshape(coarse, g, *B.shape[1:]).sum(axis=1)
-    se = np.maximum(block_standard_error(np.array([acc._profiles(b) for b in B])),
-                    block_standard_error(np.array([acc._profiles(b) for b in merged])))
-    for c, k in ((0, "nu"), (1, "u"), (3, "theta")):
-        out[f"prof_{k}"] = (full[c], se[c])
-    return out
+    """{quantity: (time mean, block standard error)} of one run: ``summary`` of that run alone
+    (the scalars and the area fraction, u and Theta profiles, errors the larger of the run's
+    blocks and a quarter as many)."""
+    return summary([series], [blocks], acc, acc.Ly, len(blocks))
 
 
 #: the quantities of the seeds test: the six scalars and three profiles
